@@ -1,0 +1,3 @@
+"""covrl: decentralised coverage control with limited connectivity, on TorchRL."""
+
+__version__ = "0.1.0"
