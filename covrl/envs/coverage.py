@@ -31,6 +31,7 @@ class CoverageEnv(EnvBase):
     Output keys: ``("agents", "observation") [B, N, 2+W*H]``, ``("agents", "position")
     [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness") [B, N, H, W]`` (raw zeta),
     ``("agents", "reward") [B, N, 1]`` and its five terms under ``("agents", "info")``,
+    ``("agents", "collided") [B, N, 1]`` (the flag of 8e),
     ``lambda2``, ``connected``, ``n_clusters`` and the done flags ``[B, 1]``.
     """
 
@@ -121,6 +122,7 @@ class CoverageEnv(EnvBase):
                                  high=torch.tensor((w - 1, h - 1)).expand(*agents, 2),
                                  shape=(*agents, 2), dtype=torch.int64, device=self.device),
                 awareness=Unbounded((*agents, h, w), device=self.device),
+                collided=Binary(n=1, shape=(*agents, 1), dtype=torch.bool, device=self.device),
                 info=Composite({k: Unbounded((*agents, 1), device=self.device)
                                 for k in REWARD_TERMS}, shape=agents),
                 shape=agents,
@@ -164,7 +166,7 @@ class CoverageEnv(EnvBase):
         else:
             self.state = CoverageState(*(
                 torch.where(mask.view(-1, *([1] * (new.dim() - 1))), new, old)
-                for new, old in zip(fresh, self.state)
+                for new, old in zip(fresh, self.state, strict=True)
             ))
         return self._tensordict(self.state, self._reset_outputs(self.state))
 
@@ -181,6 +183,7 @@ class CoverageEnv(EnvBase):
             "connected": connected,
             "n_clusters": dynamics.n_clusters(reach),
             "truncated": torch.zeros(self.batch_size[0], dtype=torch.bool, device=self.device),
+            "collided": dynamics.collision_flags(state.position, p.collision_d2),
             **{k: zeros for k in REWARD_TERMS},
         }
 
@@ -228,6 +231,7 @@ class CoverageEnv(EnvBase):
             "observation": out["observation"],
             "position": state.position,
             "awareness": state.awareness,
+            "collided": out["collided"].unsqueeze(-1),
             "info": {k: out[k].unsqueeze(-1) for k in REWARD_TERMS},
         }
         if "reward" in out:
@@ -239,7 +243,7 @@ class CoverageEnv(EnvBase):
                 "lambda2": out["lambda2"].unsqueeze(-1),
                 "connected": out["connected"].unsqueeze(-1),
                 "n_clusters": out["n_clusters"].unsqueeze(-1),
-                "done": truncated,
+                "done": truncated.clone(),
                 "terminated": torch.zeros_like(truncated),
                 "truncated": truncated,
             },

@@ -1,0 +1,249 @@
+"""Each equation on a tiny grid, against numbers worked out by hand."""
+
+import math
+
+import pytest
+import torch
+
+from covrl.envs import dynamics as dyn
+
+NORTH, SOUTH, EAST, WEST, HOLD = range(5)
+
+
+def pos(*cells):
+    """One env: pos((x, y), ...) -> [1, N, 2]."""
+    return torch.tensor([cells], dtype=torch.long)
+
+
+def params(**kw):
+    base = dict(n_agents=2, width=4, height=3, sense_d2=1, comm_d2=4, collision_d2=1,
+                alpha=0.1, beta=1.0, zeta0=0.01, max_steps=3, collision_resolution=True,
+                consensus="neighbors", h_A=2.0, h_E=10.0, h_T=50, h_C=0.5, h_D=20.0,
+                h_B=1.0, h_S=20.0)
+    base.update(kw)
+    return dyn.CoverageParams(**base)
+
+
+def test_max_sq_cells_is_exact_at_the_disk_edge():
+    assert dyn.max_sq_cells(5.0, 1.0) == 25  # (3, 4) is exactly 5 m away: inside
+    assert dyn.max_sq_cells(1.5, 1.0) == 2
+    assert dyn.max_sq_cells(2.0, 2.0) == 1
+    assert dyn.max_sq_cells(0.0, 1.0) == 0
+    assert dyn.max_sq_cells(0.3, 1.0) == 0
+
+
+def test_move_follows_eq6_and_walls_stop_the_agent():
+    # 4 x 3 grid; eq. (6) order: north (0,+1), south (0,-1), east (+1,0), west (-1,0), hold
+    start = pos((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (3, 2), (0, 0), (3, 2))
+    action = torch.tensor([[NORTH, SOUTH, EAST, WEST, HOLD, WEST, NORTH, SOUTH, EAST]])
+    new, oob = dyn.move(start, action, 4, 3)
+    assert new[0].tolist() == [[1, 2], [1, 0], [2, 1], [0, 1], [1, 1],
+                               [0, 0], [3, 2], [0, 0], [3, 2]]
+    assert oob[0].tolist() == [False] * 5 + [True] * 4
+
+
+def test_collision_flag_uses_the_collision_distance():
+    p = pos((0, 0), (1, 0), (3, 2), (2, 1))
+    assert dyn.collision_flags(p, 1)[0].tolist() == [True, True, False, False]
+    assert dyn.collision_flags(p, 2)[0].tolist() == [True, True, True, True]  # diagonals
+    assert dyn.collision_flags(pos((0, 0), (0, 0), (3, 2)), 0)[0].tolist() == [
+        True, True, False]
+
+
+def test_resolution_is_one_ordered_pass_north_east_else_south_west():
+    # agent 1 clashes with 0 and goes NE; agent 2 clashes with 0 too and also goes NE,
+    # onto agent 1: one pass, no re-check.
+    out = dyn.resolve_collisions(pos((1, 1), (1, 1), (1, 1)), 4, 3)
+    assert out[0].tolist() == [[1, 1], [2, 2], [2, 2]]
+    # top-right corner: NE leaves D, so SW
+    out = dyn.resolve_collisions(pos((3, 2), (3, 2)), 4, 3)
+    assert out[0].tolist() == [[3, 2], [2, 1]]
+    # top-left corner of a 2x2 grid: NE (1, 2) and SW (-1, 0) both leave D, so it stays
+    out = dyn.resolve_collisions(pos((0, 1), (0, 1)), 2, 2)
+    assert out[0].tolist() == [[0, 1], [0, 1]]
+    # the later agent moves, not the earlier one; distinct agents are left alone
+    out = dyn.resolve_collisions(pos((0, 0), (2, 1), (0, 0)), 4, 3)
+    assert out[0].tolist() == [[0, 0], [2, 1], [1, 1]]
+
+
+def test_graph_fiedler_and_clusters_of_a_path():
+    # path 0-1-2 with R = 1 cell: L eigenvalues 0, 1, 3
+    p = pos((0, 0), (1, 0), (2, 0))
+    a = dyn.comm_graph(p, 1)
+    assert a[0].int().tolist() == [[0, 1, 0], [1, 0, 1], [0, 1, 0]]
+    reach = dyn.reachability(a)
+    assert reach.all()
+    connected = reach.flatten(1).all(-1)
+    assert dyn.fiedler(a, connected).item() == pytest.approx(1.0, abs=1e-5)
+    assert dyn.n_clusters(reach).item() == 1
+
+
+def test_complete_graph_and_disconnected_graph():
+    k3 = dyn.comm_graph(pos((0, 0), (1, 0), (0, 1)), 2)
+    assert dyn.fiedler(k3, torch.tensor([True])).item() == pytest.approx(3.0, abs=1e-5)
+    apart = dyn.comm_graph(pos((0, 0), (1, 0), (3, 2), (3, 1)), 1)
+    reach = dyn.reachability(apart)
+    connected = reach.flatten(1).all(-1)
+    assert not connected.item()
+    assert dyn.fiedler(apart, connected).item() == 0.0
+    assert dyn.n_clusters(reach).item() == 2
+
+
+def test_reachability_needs_the_squarings_on_a_long_path():
+    p = pos(*[(x, 0) for x in range(6)])
+    reach = dyn.reachability(dyn.comm_graph(p, 1))
+    assert reach.all() and dyn.n_clusters(reach).item() == 1
+    four = pos((0, 0), (2, 0), (4, 0), (6, 0))  # R = 1: four singletons
+    assert dyn.n_clusters(dyn.reachability(dyn.comm_graph(four, 1))).item() == 4
+
+
+def test_sensing_disk_eq2():
+    mask = dyn.sense(pos((0, 0)), 4, 3, sense_d2=1)[0, 0]
+    assert mask.int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # row y
+    mask = dyn.sense(pos((2, 1)), 4, 3, sense_d2=2)[0, 0]
+    assert mask.int().tolist() == [[0, 1, 1, 1], [0, 1, 1, 1], [0, 1, 1, 1]]
+    assert dyn.sense(pos((2, 1)), 4, 3, sense_d2=0)[0, 0].sum() == 1
+
+
+def test_awareness_eq1_without_and_with_a_neighbour():
+    zeta = torch.full((1, 2, 3, 4), 0.01)
+    zeta[0, 1, 2, 3] = 0.5  # only agent 1 knows this cell well
+    sensed = dyn.sense(pos((0, 0), (1, 0)), 4, 3, sense_d2=0)  # each senses its own cell
+    alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
+    count = dyn.sensing_count(sensed, alone)
+    new = dyn.update_awareness(zeta, count, alone, alpha=0.1, beta=1.0)
+    assert new[0, 0, 0, 0].item() == pytest.approx(0.9 * 0.01 + 1)
+    assert new[0, 0, 0, 1].item() == pytest.approx(0.009)  # agent 1's cell, unshared
+    assert new[0, 0, 2, 3].item() == pytest.approx(0.009)
+    assert new[0, 1, 2, 3].item() == pytest.approx(0.45)
+    linked = torch.ones(1, 2, 2, dtype=torch.bool)
+    count = dyn.sensing_count(sensed, linked)
+    new = dyn.update_awareness(zeta, count, linked, alpha=0.1, beta=1.0)
+    for i in range(2):  # both maps: both sensed cells, and the max over the pair
+        assert new[0, i, 0, 0].item() == pytest.approx(1.009)
+        assert new[0, i, 0, 1].item() == pytest.approx(1.009)
+        assert new[0, i, 2, 3].item() == pytest.approx(0.45)
+    both = dyn.sense(pos((0, 0), (0, 0)), 4, 3, sense_d2=0)
+    new = dyn.update_awareness(zeta, dyn.sensing_count(both, linked), linked, 0.1, 2.0)
+    assert new[0, 0, 0, 0].item() == pytest.approx(0.009 + 2 * 2.0)  # sum over N_i
+
+
+def test_awareness_is_floored_above_zero():
+    zeta = torch.full((1, 1, 2, 2), 1e-37)
+    none = torch.zeros(1, 1, 2, 2)
+    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    new = dyn.update_awareness(zeta, none, me, alpha=0.999, beta=1.0)
+    assert (new > 0).all() and new.min().item() == torch.finfo(torch.float32).tiny
+
+
+def test_last_visit_eq4_and_exploration_flags():
+    never = torch.full((1, 2, 3, 4), dyn.NEVER, dtype=torch.int32)
+    never[0, 1, 2, 3] = 7  # agent 1 saw the far corner at k = 7
+    sensed = dyn.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
+    step = torch.tensor([9])
+    linked = torch.ones(1, 2, 2, dtype=torch.bool)
+    new = dyn.update_last_visit(never, dyn.sensing_count(sensed, linked), linked, step)
+    assert new[0, 0, 0, 0] == 9 and new[0, 0, 0, 3] == 9  # a neighbour's visit counts
+    assert new[0, 0, 2, 3] == 7  # record shared over the link
+    assert new[0, 0, 1, 1] == dyn.NEVER
+    alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
+    new = dyn.update_last_visit(never, dyn.sensing_count(sensed, alone), alone, step)
+    assert new[0, 0, 0, 3] == dyn.NEVER and new[0, 0, 2, 3] == dyn.NEVER
+    # e: own sensing of a cell whose record is <= k - h_T
+    last = torch.full((1, 1, 3, 4), dyn.NEVER, dtype=torch.int32)
+    last[0, 0, 0, 0] = 5
+    mask = dyn.sense(pos((0, 0)), 4, 3, sense_d2=1)
+    e = dyn.exploration_flags(mask, last, torch.tensor([8]), h_T=3)
+    assert e[0, 0].int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # 5 <= 8-3
+    e = dyn.exploration_flags(mask, last, torch.tensor([7]), h_T=3)
+    assert e[0, 0].int().tolist() == [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # 5 > 4
+
+
+def test_normalise_eq7_including_large_zeta():
+    zeta = torch.tensor([0.01, 1.0, 2.0, 40.0, 1e6])
+    z = dyn.normalise(zeta)
+    expected = [0.01 / (1 + 0.01**10) ** 0.1, 2 ** -0.1, 2 / (1 + 2**10) ** 0.1,
+                40 / (1 + 40.0**10) ** 0.1, 1.0]
+    assert z.tolist() == pytest.approx(expected, rel=1e-6)
+    assert torch.isfinite(z).all() and (z <= 1).all()
+    assert (dyn.normalise(torch.tensor([1e-30]))).item() == pytest.approx(1e-30)
+
+
+def run_one_step(start, action, **kw):
+    p = params(n_agents=start.shape[1], **kw)
+    state = dyn.initial_state(start, p)
+    return p, state, *dyn.step(state, action, p)
+
+
+def test_reward_terms_of_one_step_eq8():
+    # 4 x 3, sigma = 1 cell, R = 2 cells. Agent 0 (0,0) holds; agent 1 (3,2) tries north.
+    p, s0, s1, out = run_one_step(pos((0, 0), (3, 2)), torch.tensor([[HOLD, NORTH]]))
+    z0 = dyn.normalise(torch.tensor(0.01)).item()
+    z_sensed = dyn.normalise(torch.tensor(0.9 * 0.01 + 1)).item()
+    z_decay = dyn.normalise(torch.tensor(0.009)).item()
+    # 3 cells sensed by each agent, the other 9 decay; not neighbours (d2 = 13 > 4)
+    gain = 2 * (3 * z_sensed + 9 * z_decay - 12 * z0)
+    assert out["awareness_gain"][0].tolist() == pytest.approx([gain, gain], rel=1e-5)
+    assert out["exploration"][0].tolist() == [30.0, 30.0]  # 3 never-seen cells x h_E
+    assert out["connectivity"][0].tolist() == [-20.0, -20.0]
+    assert out["boundary"][0].tolist() == [0.0, -1.0]
+    assert out["collision"][0].tolist() == [0.0, 0.0]
+    assert out["reward"][0].tolist() == pytest.approx([gain + 10, gain + 9], rel=1e-5)
+    assert not out["connected"].item() and out["n_clusters"].item() == 2
+    assert s1.step.item() == 1
+
+
+def test_connected_collision_step_eq8c_8e():
+    # agents side by side: collided (distance mu), connected (R = 2 cells) -> +h_C, -h_S
+    p, s0, s1, out = run_one_step(pos((0, 0), (1, 0)), torch.tensor([[HOLD, HOLD]]))
+    assert out["connectivity"][0].tolist() == [0.5, 0.5]
+    assert out["collision"][0].tolist() == [-20.0, -20.0]
+    assert out["connected"].item() and out["lambda2"].item() == pytest.approx(2.0)
+    # shared maps: cell (0,0) sensed by agent 0, (1,0) by both -> 0.009 + 2
+    assert s1.awareness[0, 0, 0, 1].item() == pytest.approx(2.009)
+    assert torch.equal(s1.awareness[0, 0], s1.awareness[0, 1])
+
+
+def test_exploration_needs_staleness_h_T():
+    p = params(n_agents=1, h_T=2)
+    state = dyn.initial_state(pos((0, 0)), p)
+    rewards = []
+    for _ in range(4):
+        state, out = dyn.step(state, torch.tensor([[HOLD]]), p)
+        rewards.append(out["exploration"].item())
+    # k=1: 3 new cells; k=2: seen at 1 > 2-2; k=3: 2 <= 3-2? no (record is 2); never again
+    assert rewards == [30.0, 0.0, 0.0, 0.0]
+    # k=5: from (1, 0) it senses (2, 0) and (1, 1) for the first time
+    state, out = dyn.step(state, torch.tensor([[EAST]]), p)
+    assert out["exploration"].item() == 20.0
+
+
+def test_truncation_at_max_steps():
+    p = params(n_agents=1, max_steps=3)
+    state = dyn.initial_state(pos((1, 1)), p)
+    flags = []
+    for _ in range(3):
+        state, out = dyn.step(state, torch.tensor([[HOLD]]), p)
+        flags.append(out["truncated"].item())
+    assert flags == [False, False, True]
+
+
+def test_observation_is_own_position_then_own_z():
+    p, s0, s1, out = run_one_step(pos((3, 0), (0, 2)), torch.tensor([[HOLD, HOLD]]))
+    obs = out["observation"]
+    assert obs.shape == (1, 2, 2 + 12)
+    assert obs[0, 0, :2].tolist() == [1.0, 0.0] and obs[0, 1, :2].tolist() == [0.0, 1.0]
+    assert torch.equal(obs[0, :, 2:], dyn.normalise(s1.awareness).flatten(2)[0])
+
+
+def test_initial_positions_connected_and_distinct():
+    p = params(n_agents=6, width=10, height=10, comm_d2=2)
+    g = torch.Generator().manual_seed(3)
+    start = dyn.initial_positions(64, p, "connected", g, "cpu")
+    reach = dyn.reachability(dyn.comm_graph(start, p.comm_d2))
+    assert reach.all()
+    assert (dyn.pairwise_sq_dist(start) + torch.eye(6, dtype=torch.long) > 0).all()
+    uni = dyn.initial_positions(64, p, "uniform", g, "cpu")
+    assert (dyn.pairwise_sq_dist(uni) + torch.eye(6, dtype=torch.long) > 0).all()
+    assert not dyn.reachability(dyn.comm_graph(uni, p.comm_d2)).all()
+    assert math.prod(uni.shape) == 64 * 6 * 2
