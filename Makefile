@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/python -m covrl.demo
+	$(BIN)/covrl-train
 
 test: $(STAMP)
 	$(BIN)/ruff check covrl tests benchmarks

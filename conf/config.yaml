@@ -1,0 +1,21 @@
+# covrl-train: train a team with PPO (IPPO or MAPPO), then evaluate it (Table I metrics).
+# Every value is typed by covrl/config.py; `covrl-train --cfg job` prints the composed config.
+defaults:
+  - config_schema
+  - env: paper
+  - algo: ippo
+  - model: mlp
+  - train: default
+  - logger: tensorboard
+  - eval: default
+  - _self_
+
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${algo.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}_seed${train.seed}
+  job:
+    chdir: false

@@ -1,0 +1,26 @@
+# The paper preset (section IV, Table I; domain size from shared/spec/dynamics.md).
+defaults:
+  - env_schema
+  - _self_
+
+n_agents: 4
+grid_size: [30, 30]       # [W, H] cells
+cell_size: 1.0            # mu, metres
+sensing_radius: 5.0       # sigma, metres
+comm_range: 15.0          # R, metres
+alpha: 0.1
+beta: 1.0
+zeta0: 0.01
+max_steps: 500
+collision_resolution: true
+collision_distance: null  # null: one cell (mu)
+init: connected           # connected | uniform
+consensus: neighbors      # neighbors (eq. 1, one hop a step) | component
+h_A: 2.0
+h_E: 10.0
+h_T: 50
+h_C: 0.5
+h_D: 20.0
+h_B: 1.0
+h_S: 20.0                 # penalty magnitude; the paper prints -20, see docs/model.md
+compile: false            # torch.compile the step (pays off for large num_envs)

@@ -1,0 +1,14 @@
+# covrl-evaluate checkpoint=<path>: re-score a saved policy (Table I metrics) without training.
+defaults:
+  - evaluate_schema
+  - eval: default
+  - _self_
+
+checkpoint: ???           # path to a checkpoint written by covrl-train (checkpoints/last.pt)
+output: null              # folder for evaluation.json; null: the run dir of the checkpoint
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,4 @@
+defaults:
+  - logger_schema
+  - _self_
+backend: tensorboard

@@ -1,0 +1,8 @@
+# Section IV: two fully connected layers of 256 with ReLU, a 5-way softmax head.
+defaults:
+  - model_schema
+  - _self_
+name: mlp
+num_cells: [256, 256]
+activation: relu          # relu | tanh
+share_params: false       # false: one network per agent, as in the paper

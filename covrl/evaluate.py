@@ -1,0 +1,162 @@
+"""Score a policy the way section IV does: 10 seeded episodes, collision resolution off,
+argmax actions; Table I metrics and a few more. Any module that reads the env's tensordict
+and writes ``("agents", "action")`` can be scored, learned or not.
+
+``covrl-evaluate checkpoint=<path>`` re-scores a saved policy without retraining.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from tqdm import tqdm
+
+from covrl import config as config_module
+from covrl.checkpoint import load_checkpoint
+from covrl.config import env_kwargs
+from covrl.envs import CoverageEnv
+from covrl.envs.dynamics import normalise
+from covrl.metrics import cluster_fractions, connectivity_score, table1_awareness
+from covrl.models import make_actor
+
+CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score")
+
+
+def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
+    """One env per evaluation episode, so the episodes start from distinct initial
+    conditions drawn from ``eval.seed``."""
+    kwargs = {**env_kwargs(env_cfg), "collision_resolution": eval_cfg.collision_resolution}
+    return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device, **kwargs)
+
+
+def policy_from_checkpoint(checkpoint: dict):
+    """The saved actor, rebuilt from the saved config; returns ``(actor, run_cfg)``."""
+    cfg = OmegaConf.create(checkpoint["config"])
+    probe = CoverageEnv(num_envs=1, **env_kwargs(cfg.env))
+    actor = make_actor(probe, cfg.model, cfg.train.device)
+    actor.load_state_dict(checkpoint["actor"])
+    return actor.eval(), cfg
+
+
+@torch.no_grad()
+def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=False):
+    """Run one full episode in every env; keep per-step statistics, not the whole rollout.
+
+    Returns tensors: ``z_mean [E, T, N]``, ``n_clusters [E, T]``, ``lambda2 [E, T]``,
+    ``collided [E, T, N]``, ``reward [E, T, N]``, ``z_first``/``z_final [E, N, M]`` (Z after
+    the first and the last step), ``revisit_age [E, N, M]`` (steps since the last-visit
+    record at the end; cells never seen count as the whole episode), and ``frames``, episode 0
+    as a ``[1, T]`` rollout (positions, awareness) for :func:`covrl.envs.render.save_gif`.
+    """
+    mode = ExplorationType.RANDOM if sample else ExplorationType.DETERMINISTIC
+    steps = env.params.max_steps
+    trace = {k: [] for k in ("z_mean", "n_clusters", "lambda2", "collided", "reward")}
+    frames = []
+    td = env.reset()
+    with set_exploration_type(mode):
+        for t in tqdm(range(steps), desc="evaluate", disable=not progress, leave=False):
+            td = env.step(policy(td))
+            nxt = td["next"]
+            z = nxt["agents", "observation"][..., 2:]
+            trace["z_mean"].append(z.mean(-1))
+            trace["n_clusters"].append(nxt["n_clusters"][:, 0])
+            trace["lambda2"].append(nxt["lambda2"][:, 0])
+            trace["collided"].append(nxt["agents", "collided"][..., 0])
+            trace["reward"].append(nxt["agents", "reward"][..., 0])
+            frames.append(nxt[:1].select(("agents", "position"), ("agents", "awareness"), "done"))
+            if t == 0:
+                z_first = z.clone()
+            td = step_mdp(td)
+    out = {k: torch.stack(v, 1).cpu() for k, v in trace.items()}
+    state = env.state
+    age = (state.step.view(-1, 1, 1, 1) - state.last_visit.long()).clamp_max(steps)
+    out.update(z_first=z_first.cpu(), z_final=normalise(state.awareness).flatten(2).cpu(),
+               revisit_age=age.flatten(2).float().cpu(),
+               frames=TensorDict({"next": torch.stack(frames, 1)}, batch_size=[1, steps]).cpu())
+    return out
+
+
+def summarise(stats: dict[str, torch.Tensor], n_agents: int) -> dict:
+    """Metric rows from :func:`rollout_statistics`: Table I values (mean over episodes),
+    their per-episode values, and the extras beyond the paper."""
+    episode = table1_awareness(stats["z_mean"], stats["z_final"])
+    episode["connectivity_score"] = connectivity_score(stats["n_clusters"], n_agents)
+    best = episode["best_agent"]
+    rows = torch.arange(len(best))
+    episode["connected_fraction"] = (stats["n_clusters"] == 1).float().mean(-1)
+    episode["cells_above_0.9"] = (stats["z_final"][rows, best] > 0.9).float().mean(-1)
+    episode["revisit_interval"] = stats["revisit_age"][rows, best].mean(-1)
+    episode["collisions"] = stats["collided"].float().sum((1, 2))
+    episode["mean_lambda2"] = stats["lambda2"].mean(-1)
+    episode["episode_reward"] = stats["reward"].sum(1).mean(-1)
+    result = {k: float(v.float().mean()) for k, v in episode.items() if k != "best_agent"}
+    result["P(c)"] = (100 * cluster_fractions(stats["n_clusters"], n_agents).mean(0)).tolist()
+    result["per_episode"] = {k: v.tolist() for k, v in episode.items()}
+    best_curve = stats["z_mean"][rows, :, best]  # [E, T], the Table I agent over time
+    result["awareness_over_time"] = best_curve.tolist()
+    return result
+
+
+def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = None,
+             progress: bool = True) -> dict:
+    """Score ``policy``; with ``out_dir``, also save maps (``eval_maps.npz``) and a GIF."""
+    env = make_eval_env(env_cfg, eval_cfg, device)
+    start = time.perf_counter()
+    stats = rollout_statistics(env, policy, sample=eval_cfg.sample, progress=progress)
+    result = summarise(stats, env.n_agents)
+    result["eval_seconds"] = time.perf_counter() - start
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        w, h = env.grid_size
+        save_npz_atomic(out_dir / "eval_maps.npz",
+                        z_first=stats["z_first"].view(-1, env.n_agents, h, w).numpy(),
+                        z_final=stats["z_final"].view(-1, env.n_agents, h, w).numpy(),
+                        best_agent=np.array(result["per_episode"]["best_agent"]))
+        if eval_cfg.gif:
+            from covrl.envs.render import save_gif
+
+            save_gif(stats["frames"], env, out_dir / "rollout.gif", every=2)
+    return result
+
+
+def table1_row(result: dict) -> str:
+    return "  ".join(f"{k}={result[k]:.4f}" for k in TABLE1)
+
+
+def save_npz_atomic(path: Path, **arrays) -> None:
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
+def write_json_atomic(path: Path, payload: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=1))
+    tmp.replace(path)
+
+
+config_module.register()
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
+def main(cfg: DictConfig) -> None:
+    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint))
+    out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
+    result = evaluate(policy, run_cfg.env, cfg.eval, run_cfg.train.device, out)
+    result["checkpoint"] = str(cfg.checkpoint)
+    write_json_atomic(out / "evaluation.json", result)
+    print(table1_row(result))
+    print(f"wrote {out / 'evaluation.json'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,175 @@
+"""Config composition, tiny IPPO/MAPPO runs, checkpoints, resume and re-evaluation."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from covrl.checkpoint import load_checkpoint
+from covrl.config import register, validate
+from covrl.evaluate import evaluate, policy_from_checkpoint
+from covrl.train import train
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
+TINY = ["env.grid_size=[6,5]", "env.max_steps=12", "env.sensing_radius=1.5",
+        "env.comm_range=3", "env.n_agents=3", "train.episodes=8", "train.num_envs=4",
+        "train.minibatch_size=24", "train.epochs=2", "model.num_cells=[16,16]",
+        "eval.episodes=2", "eval.gif=false", "train.checkpoint_every=1"]
+
+register()
+
+
+def cfg_of(*overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+def test_default_config_is_the_paper_preset():
+    cfg = cfg_of()
+    assert (cfg.env.n_agents, cfg.env.sensing_radius, cfg.env.comm_range) == (4, 5.0, 15.0)
+    assert list(cfg.env.grid_size) == [30, 30] and cfg.env.max_steps == 500
+    assert cfg.algo.name == "ippo" and not cfg.algo.centralised_critic
+    assert list(cfg.model.num_cells) == [256, 256] and cfg.model.activation == "relu"
+    assert cfg.train.episodes == 500 and cfg.train.lr == 0.001
+    assert cfg.logger.backend == "tensorboard"
+    assert cfg.eval.episodes == 10 and not cfg.eval.collision_resolution
+
+
+@pytest.mark.parametrize("override, key, value", [
+    ("algo=mappo", "algo.centralised_critic", True),
+    ("algo=ippo", "algo.centralised_critic", False),
+    ("env.n_agents=6", "env.n_agents", 6),
+    ("env.sensing_radius=7", "env.sensing_radius", 7.0),
+    ("env.comm_range=5", "env.comm_range", 5.0),
+    ("env.grid_size=[40,20]", "env.grid_size", [40, 20]),
+    ("train.episodes=3", "train.episodes", 3),
+    ("train.num_envs=2", "train.num_envs", 2),
+    ("train.lr=0.0003", "train.lr", 0.0003),
+    ("train.seed=7", "train.seed", 7),
+    ("train.device=cuda", "train.device", "cuda"),
+    ("logger=csv", "logger.backend", "csv"),
+    ("model.share_params=true", "model.share_params", True),
+    ("eval.sample=true", "eval.sample", True),
+])
+def test_override_names(override, key, value):
+    got = OmegaConf.select(cfg_of(override), key)
+    assert (list(got) if OmegaConf.is_list(got) else got) == value
+
+
+@pytest.mark.parametrize("override", ["env.sensing_radus=3", "train.lr=fast",
+                                      "train.episodes=1.5", "algo=sac", "model.share=true"])
+def test_typos_and_wrong_types_fail_at_composition(override):
+    with pytest.raises(ConfigCompositionException):
+        cfg_of(override)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("train.episodes=0", "train.episodes"), ("train.lr=-1", "train.lr"),
+    ("train.gamma=1.5", "train.gamma"), ("model.activation=gelu", "model.activation"),
+    ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
+    ("train.reward_scale=0", "train.reward_scale"),
+])
+def test_bad_values_fail_with_the_key_named(override, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        validate(cfg_of(override))
+
+
+def test_bad_env_values_fail_before_training(tmp_path):
+    with pytest.raises(ValueError, match="comm_range"):
+        train(cfg_of(*TINY, "env.comm_range=-2"), tmp_path)
+
+
+@pytest.mark.parametrize("algo", ["ippo", "mappo"])
+def test_tiny_training_run(algo, tmp_path):
+    cfg = cfg_of(*TINY, f"algo={algo}")
+    torch.manual_seed(cfg.train.seed)
+    result = train(cfg, tmp_path)
+    assert result["frames"] == 8 * 12 and result["iterations"] == 2
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert saved["frames"] == 96 and saved["config"]["algo"]["name"] == algo
+    # parameters moved away from their seeded initialisation
+    fresh = cfg_of(*TINY, f"algo={algo}", "train.episodes=1")
+    torch.manual_seed(fresh.train.seed)
+    from covrl.models import make_actor
+    from covrl.train import make_train_env
+    initial = make_actor(make_train_env(fresh), fresh.model, "cpu").state_dict()
+    changed = [not torch.equal(initial[k], v) for k, v in saved["actor"].items()]
+    assert any(changed)
+    critic_inputs = [v.shape[-1] for k, v in saved["loss_module"].items()
+                     if "critic_network_params" in k and k.endswith("0.weight")]
+    obs = 2 + 6 * 5
+    assert critic_inputs and critic_inputs[0] == (3 * obs if algo == "mappo" else obs)
+    assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    for key in ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score",
+                "P(c)", "connected_fraction", "collisions", "config", "git_revision",
+                "wall_seconds", "per_episode"):
+        assert key in on_disk
+    assert 0 <= on_disk["connectivity_score"] <= 100
+    assert len(on_disk["per_episode"]["mean_awareness"]) == 2
+
+
+def test_losses_are_finite_in_the_csv_log(tmp_path):
+    train(cfg_of(*TINY, "logger=csv"), tmp_path)
+    scalars = tmp_path / "logs" / "train" / "scalars"
+    for name in ("loss_objective", "loss_critic", "loss_entropy", "entropy"):
+        rows = (scalars / "loss" / f"{name}.csv").read_text().split()
+        assert len(rows) == 2
+        assert all(torch.isfinite(torch.tensor(float(r.split(",")[1]))) for r in rows)
+    assert (scalars / "episode_reward" / "agent_0.csv").exists()
+    assert (scalars / "connectivity" / "xi.csv").exists()
+
+
+def test_resume_continues_the_frame_count(tmp_path):
+    first = train(cfg_of(*TINY, "train.episodes=4"), tmp_path / "a")
+    assert first["frames"] == 48
+    ckpt = tmp_path / "a" / "checkpoints" / "last.pt"
+    resumed = train(cfg_of(*TINY, "train.episodes=12", f"train.resume={ckpt}"), tmp_path / "b")
+    assert resumed["frames"] == 144 and resumed["iterations"] == 3
+
+
+def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "covrl.train", *TINY, "train.episodes=400",
+           "train.checkpoint_every=2", "logger=csv", f"hydra.run.dir={run}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = run / "checkpoints" / "last.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (ckpt.exists() and load_checkpoint(ckpt)["iteration"]
+                                          >= 4):
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    saved = load_checkpoint(ckpt)  # never a torn file
+    logged = (run / "logs" / "train" / "scalars" / "time" / "fps.csv").read_text().split()
+    assert len(logged) - saved["iteration"] <= 2  # at most checkpoint_every iterations lost
+    assert not list(run.glob("checkpoints/.*.tmp"))
+    short = [*TINY, "train.episodes=" + str(4 * (saved["iteration"] + 1)), "logger=csv"]
+    result = train(cfg_of(*short), run)  # picks up run/checkpoints/last.pt by itself
+    assert result["iterations"] == saved["iteration"] + 1
+
+
+def test_evaluate_a_checkpoint_without_retraining(tmp_path):
+    train(cfg_of(*TINY), tmp_path)
+    policy, run_cfg = policy_from_checkpoint(load_checkpoint(tmp_path / "checkpoints/last.pt"))
+    again = evaluate(policy, run_cfg.env, run_cfg.eval, progress=False)
+    original = json.loads((tmp_path / "results.json").read_text())
+    assert again["mean_awareness"] == pytest.approx(original["mean_awareness"])
+    assert again["connectivity_score"] == pytest.approx(original["connectivity_score"])
+    out = tmp_path / "re"
+    subprocess.run([sys.executable, "-m", "covrl.evaluate",
+                    f"checkpoint={tmp_path / 'checkpoints/last.pt'}", f"output={out}",
+                    "eval.gif=false", "eval.episodes=2", f"hydra.run.dir={tmp_path / 'hydra'}"],
+                   check=True,
+                   capture_output=True)
+    written = json.loads((out / "evaluation.json").read_text())
+    assert written["mean_awareness"] == pytest.approx(original["mean_awareness"])
