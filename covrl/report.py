@@ -1,0 +1,521 @@
+"""``covrl-report DIR [DIR ...] --out OUTDIR``: section IV's table and figures from result files.
+
+Every ``results.json`` under the given folders is one run: a training (``method`` ippo or
+mappo, with ``tb/`` or ``logs/`` scalars, ``eval_maps.npz`` and ``rollout.gif`` beside it) or a
+baseline evaluation (``method`` random, lawnmower, greedy, ...). Runs are grouped by
+configuration (N, sigma, R) and method; writes into ``OUTDIR`` (default ``./report``):
+
+- ``table1.md``: Table I side by side with the paper's values (``covrl/data/paper_table1.csv``)
+  -- min / max / mean awareness and xi -- and a second table of metrics beyond the paper
+  (fraction of steps connected, fraction of cells with Z > 0.9 at the end, mean revisit
+  interval, collisions). The best value per column within a configuration is bold: highest
+  awareness, xi, connected fraction and cells above 0.9; lowest revisit interval and
+  collisions. Ties at the printed precision are all bold.
+- ``fig4_reward.png``: mean episode reward per agent during training (N = 4).
+- ``fig5_awareness_maps.png``: Z after the first and the last step, the paper's three
+  configurations.
+- ``fig6_awareness_over_time.png``: mean Z over time, mean +- 1 std over episodes, N = 2, 4, 6.
+- ``gifs/``: one rollout of a trained team per configuration.
+A figure whose inputs are missing is skipped with a printed note.
+
+Confidence intervals: a covrl cell is ``mean +- h`` over the n = episodes x seeds evaluation
+episodes of a (configuration, method), pooled. ``h = t(0.975, n - 1) s / sqrt(n)`` is the
+half-width of the two-sided 95% t-interval, with ``s`` the sample standard deviation. SciPy is
+not a dependency, so ``t`` comes from a table for df <= 30 (exact to 1e-6) and, beyond, from
+the Cornish-Fisher expansion of the t quantile around the normal one (Abramowitz & Stegun
+26.7.5; error < 1e-8 for df > 30). With n = 1 there is no interval (``n/a``). Pooling treats
+episodes of different seeds as exchangeable; it is what the paper's "average over ten
+simulations" extends to several seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import shutil
+import statistics
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+LEARNED = ("ippo", "mappo")
+BASELINES = ("random", "lawnmower", "greedy")  # display order; other names follow, sorted
+PAPER = "paper (PPO)"
+FIG4_CONFIG = (4, 5.0, 15.0)
+FIG5_CONFIGS = ((4, 5.0, 15.0), (4, 7.0, 15.0), (6, 5.0, 15.0))
+FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
+STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
+AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
+COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange"}
+BASELINE_COLOUR = "tab:gray"
+
+
+@dataclass(frozen=True)
+class Column:
+    key: str  # in results.json["per_episode"] and the paper's data file
+    title: str
+    digits: int
+    higher_is_better: bool = True
+
+
+TABLE1 = (Column("min_awareness", "min Z(k_end)", 4), Column("max_awareness", "max Z(k_end)", 4),
+          Column("mean_awareness", "mean Z", 4), Column("connectivity_score", "ξ (0–100)", 3))
+EXTRAS = (Column("connected_fraction", "steps connected (fraction)", 4),
+          Column("cells_above_0.9", "cells with Z > 0.9 at end (fraction)", 4),
+          Column("revisit_interval", "revisit interval (steps)", 2, higher_is_better=False),
+          Column("collisions", "collisions per episode", 2, higher_is_better=False))
+
+Config = tuple[int, float, float]  # (N, sigma in m, R in m)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One results.json and the folder it lies in."""
+
+    path: Path
+    method: str
+    config: Config
+    result: dict
+
+    @property
+    def seed(self):
+        return self.result.get("config", {}).get("train", {}).get("seed")
+
+    @property
+    def max_steps(self) -> int:
+        return int(self.result["config"]["env"]["max_steps"])
+
+
+# --- reading ---------------------------------------------------------------------------------
+
+def find_runs(dirs: Iterable[Path]) -> list[Run]:
+    """Every ``results.json`` under ``dirs`` (recursively), each folder once."""
+    seen, runs = set(), []
+    for root in dirs:
+        root = Path(root)
+        if not root.is_dir():
+            raise SystemExit(f"covrl-report: {str(root)!r} is not a folder")
+        for file in sorted(root.rglob("results.json")):
+            folder = file.parent.resolve()
+            if folder in seen:
+                continue
+            seen.add(folder)
+            result = json.loads(file.read_text())
+            env = result["config"]["env"]
+            method = result.get("method") or result["config"]["algo"]["name"]
+            config = (int(env["n_agents"]), float(env["sensing_radius"]),
+                      float(env["comm_range"]))
+            runs.append(Run(folder, method, config, result))
+    return runs
+
+
+def group_runs(runs: Iterable[Run]) -> dict[Config, dict[str, list[Run]]]:
+    groups: dict[Config, dict[str, list[Run]]] = defaultdict(lambda: defaultdict(list))
+    for run in runs:
+        groups[run.config][run.method].append(run)
+    return groups
+
+
+def method_order(methods: Iterable[str]) -> list[str]:
+    known = [*LEARNED, *BASELINES]
+    return sorted(methods, key=lambda m: (known.index(m), "") if m in known else (len(known), m))
+
+
+def load_paper_table(path: Path | None = None) -> dict[Config, dict[str, str]]:
+    """The paper's Table I: config -> column key -> the value as printed."""
+    source = resources.files("covrl") / "data" / "paper_table1.csv" if path is None else path
+    with source.open(encoding="utf-8") as handle:
+        rows = csv.DictReader(line for line in handle if not line.startswith("#"))
+        return {(int(r["n_agents"]), float(r["sensing_radius"]), float(r["comm_range"])):
+                {c.key: r[c.key] for c in TABLE1} for r in rows}
+
+
+def read_reward_curve(run: Run, tag: str = "episode_reward/mean") -> tuple[np.ndarray, np.ndarray]:
+    """``(frames, value)`` of a logged training scalar, from TensorBoard events or else the CSV
+    logger's files; empty arrays if the run logged neither."""
+    events = sorted((run.path / "tb").rglob("events.out.tfevents.*"))
+    points: dict[int, float] = {}
+    if events:
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        for file in events:  # a resumed run appends a new events file; later steps win
+            acc = EventAccumulator(str(file), size_guidance={"scalars": 0})
+            acc.Reload()
+            if tag in acc.Tags()["scalars"]:
+                points.update((e.step, e.value) for e in acc.Scalars(tag))
+    else:
+        for file in sorted((run.path / "logs").rglob(f"scalars/{tag}.csv")):
+            for line in file.read_text().splitlines():
+                if line.strip():
+                    step, value = line.split(",")[:2]
+                    points[int(float(step))] = float(value)
+    steps = np.array(sorted(points), dtype=float)
+    return steps, np.array([points[int(s)] for s in steps], dtype=float)
+
+
+# --- statistics ------------------------------------------------------------------------------
+
+T_975 = (12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004,
+         2.262157, 2.228139, 2.200985, 2.178813, 2.160369, 2.144787, 2.131450, 2.119905,
+         2.109816, 2.100922, 2.093024, 2.085963, 2.079614, 2.073873, 2.068658, 2.063899,
+         2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272)  # t(0.975, df), df = 1..30
+
+
+def t_quantile_975(df: int) -> float:
+    """The 0.975 quantile of Student's t with ``df`` degrees of freedom."""
+    if df < 1:
+        raise ValueError(f"df={df} is not allowed: df must be >= 1")
+    if df <= len(T_975):
+        return T_975[df - 1]
+    z = statistics.NormalDist().inv_cdf(0.975)
+    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3)
+            + (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / (92160 * df**4))
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float]:
+    """``(mean, half-width of the 95% t-interval)``; the half-width is nan for n < 2."""
+    n = len(values)
+    mean = statistics.fmean(values)
+    if n < 2:
+        return mean, math.nan
+    return mean, t_quantile_975(n - 1) * statistics.stdev(values) / math.sqrt(n)
+
+
+def pooled(runs: Iterable[Run], key: str) -> list[float]:
+    """The per-episode values of ``key`` over every run (seed), concatenated."""
+    return [float(v) for run in runs for v in run.result["per_episode"].get(key, [])]
+
+
+def pooled_mean(runs: Sequence[Run], key: str = "mean_awareness") -> float:
+    values = pooled(runs, key)
+    return statistics.fmean(values) if values else -math.inf
+
+
+def best_baseline(methods: dict[str, list[Run]]) -> str | None:
+    names = [m for m in methods if m not in LEARNED]
+    return max(method_order(names), key=lambda m: pooled_mean(methods[m]), default=None)
+
+
+# --- table1.md -------------------------------------------------------------------------------
+
+def fmt_num(value: float, digits: int) -> str:
+    return f"{value:.{digits}f}"
+
+
+def fmt_config(config: Config) -> str:
+    n, sigma, comm = config
+    return f"N = {n}, σ = {sigma:g} m, R = {comm:g} m"
+
+
+def method_label(method: str) -> str:
+    if method == PAPER:
+        return PAPER
+    return f"covrl {method.upper()}" if method in LEARNED else f"{method} (baseline)"
+
+
+def sample_size(runs: Sequence[Run]) -> str:
+    episodes = {len(r.result["per_episode"]["mean_awareness"]) for r in runs}
+    if len(episodes) == 1:
+        return f"{len(runs)} × {episodes.pop()}"
+    return f"{len(runs)} runs, n = {len(pooled(runs, 'mean_awareness'))}"
+
+
+def table_block(config: Config, methods: dict[str, list[Run]], columns: Sequence[Column],
+                paper: dict[str, str] | None) -> list[str]:
+    """Markdown rows of one configuration: the paper's row (if given), then one per method."""
+    cells: list[tuple[str, str, list[tuple[float, str]]]] = []  # label, n, [(value, text)]
+    if paper is not None:
+        cells.append((PAPER, "10 episodes",
+                      [(round(float(paper[c.key]), c.digits), paper[c.key]) for c in columns]))
+    for method in method_order(methods):
+        runs = methods[method]
+        row = []
+        for col in columns:
+            values = pooled(runs, col.key)
+            if not values:
+                row.append((math.nan, "—"))
+                continue
+            mean, half = mean_ci(values)
+            text = fmt_num(mean, col.digits) + " ± " + (
+                "n/a" if math.isnan(half) else fmt_num(half, col.digits))
+            row.append((round(mean, col.digits), text))
+        cells.append((method_label(method), sample_size(runs), row))
+    for j, col in enumerate(columns):
+        if len(cells) < 2:  # nothing to compare against
+            break
+        values = [row[j][0] for _, _, row in cells if not math.isnan(row[j][0])]
+        if not values:
+            continue
+        best = max(values) if col.higher_is_better else min(values)
+        for _, _, row in cells:
+            if row[j][0] == best:
+                row[j] = (row[j][0], f"**{row[j][1]}**")
+    n, sigma, comm = config
+    return [f"| {n} | {sigma:g} | {comm:g} | {label} | {size} | "
+            + " | ".join(text for _, text in row) + " |" for label, size, row in cells]
+
+
+def table_header(columns: Sequence[Column]) -> list[str]:
+    titles = ["N", "σ (m)", "R (m)", "method", "seeds × episodes", *(c.title for c in columns)]
+    return ["| " + " | ".join(titles) + " |", "|" + "---|" * len(titles)]
+
+
+def table1_markdown(groups: dict[Config, dict[str, list[Run]]],
+                    paper: dict[Config, dict[str, str]]) -> str:
+    runs = [r for methods in groups.values() for rs in methods.values() for r in rs]
+    revisions = sorted({r.result.get("git_revision", "unknown")[:10] for r in runs})
+    lines = [
+        "# Table I: covrl against the paper",
+        "",
+        "Paper: R. W. Stallworth IV and E. J. Rodríguez-Seda, \"Decentralized Coverage Control "
+        "for Multi-Agent Systems with Limited Connectivity Using Reinforcement Learning\", "
+        "United States Naval Academy; Table I, values as printed (each an average over ten "
+        "simulations, no interval given).",
+        "",
+        "covrl cells: **mean ± half-width of the 95% confidence interval** (Student's t, "
+        "df = n − 1) over the n evaluation episodes of a configuration and method, pooled over "
+        "training seeds; the column *seeds × episodes* gives n. Awareness is that of the "
+        "agent with the highest mean awareness in each episode (Table I's agent); ξ is eq. (9), "
+        "0–100. Bold: the best value of a column within a configuration (highest; lowest for "
+        "revisit interval and collisions), ties at the printed precision all bold.",
+        "",
+        f"{len(runs)} runs; covrl revisions: {', '.join(revisions) or 'none'}. Generated by "
+        "`covrl-report`.",
+        "",
+        "## Table I: awareness and connectivity",
+        "",
+        *table_header(TABLE1),
+    ]
+    for config in sorted(set(groups) | set(paper)):
+        lines += table_block(config, groups.get(config, {}), TABLE1, paper.get(config))
+    lines += [
+        "",
+        "## Beyond the paper",
+        "",
+        "Fraction of steps with the whole team connected; fraction of cells whose Z exceeds 0.9 "
+        "after the last step; mean over cells of the age of the last-visit record at the end "
+        "(steps; never-visited cells count as the whole episode); collisions per episode "
+        "(agent-steps flagged by (8e), collision resolution off as in section IV). Awareness "
+        "values are the Table I agent's.",
+        "",
+        *table_header(EXTRAS),
+    ]
+    for config in sorted(groups):
+        lines += table_block(config, groups[config], EXTRAS, None)
+    return "\n".join(lines) + "\n"
+
+
+# --- figures ---------------------------------------------------------------------------------
+
+def fig4_reward(groups: dict[Config, dict[str, list[Run]]]) -> Figure | None:
+    """Mean episode reward per agent against training episode, one line per learned method
+    (mean over seeds, band min-max over seeds), for N = 4, sigma = 5, R = 15 if trained."""
+    trained = {c: {m: rs for m, rs in ms.items() if m in LEARNED} for c, ms in groups.items()}
+    trained = {c: ms for c, ms in trained.items() if ms}
+    if not trained:
+        return None
+    config = FIG4_CONFIG if FIG4_CONFIG in trained else max(
+        trained, key=lambda c: (c[0] == FIG4_CONFIG[0], sum(map(len, trained[c].values()))))
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    drawn = False
+    for method in method_order(trained[config]):
+        curves = [(read_reward_curve(run), run.max_steps) for run in trained[config][method]]
+        curves = [(s / steps, v) for (s, v), steps in curves if len(s)]
+        if not curves:
+            continue
+        # Seeds of one config log at the same frames; keep the episodes all of them reached.
+        common = sorted(set.intersection(*(set(x) for x, _ in curves)))
+        values = np.array([[dict(zip(x, v, strict=True))[e] for e in common] for x, v in curves])
+        label = f"{method.upper()} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
+        ax.plot(common, values.mean(0), color=COLOURS[method], label=label)
+        if len(curves) > 1:
+            ax.fill_between(common, values.min(0), values.max(0), color=COLOURS[method],
+                            alpha=0.25, lw=0, label=f"{method.upper()} min–max over seeds")
+        drawn = True
+    if not drawn:
+        return None
+    ax.set_xlabel("training episode")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("episode reward per agent (mean over agents)")
+    ax.set_title(f"Fig. 4: reward during training, {fmt_config(config)}")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def representative_run(methods: dict[str, list[Run]]) -> Run | None:
+    """A trained team to show: IPPO if trained, else MAPPO, else the best baseline; of its
+    runs, the seed with the highest mean awareness."""
+    for method in (*LEARNED, best_baseline(methods)):
+        runs = [r for r in methods.get(method, []) if (r.path / "eval_maps.npz").exists()]
+        if runs:
+            return max(runs, key=lambda r: r.result["mean_awareness"])
+    return None
+
+
+def run_label(run: Run) -> str:
+    seed = "" if run.seed is None else f" seed {run.seed}"
+    return f"{method_label(run.method).removeprefix('covrl ')}{seed}"
+
+
+def fig5_awareness_maps(groups: dict[Config, dict[str, list[Run]]]) -> Figure | None:
+    """Z of evaluation episode 0's Table I agent after the first and the last step, one row per
+    configuration of :data:`FIG5_CONFIGS` that has a run with ``eval_maps.npz``."""
+    rows = [(c, run) for c in FIG5_CONFIGS if (run := representative_run(groups.get(c, {})))]
+    if not rows:
+        return None
+    fig = Figure(figsize=(7.2, 3.1 * len(rows) + 0.4), layout="constrained")
+    axes = fig.subplots(len(rows), 2, squeeze=False)
+    for (config, run), row in zip(rows, axes, strict=True):
+        with np.load(run.path / "eval_maps.npz") as maps:
+            agent = int(maps["best_agent"][0])
+            first, final = maps["z_first"][0, agent], maps["z_final"][0, agent]
+        env = run.result["config"]["env"]
+        mu = float(env.get("cell_size", 1.0))
+        h, w = first.shape
+        for ax, z, when in zip(row, (first, final),
+                               ("after step 1", f"after step {run.max_steps} (end)"), strict=True):
+            image = ax.imshow(z, origin="lower", extent=(0, w * mu, 0, h * mu),
+                              cmap=AWARENESS_CMAP, vmin=0.0, vmax=1.0, interpolation="nearest")
+            ax.set_title(f"{fmt_config(config)}\n{run_label(run)}, agent {agent}: {when}",
+                         fontsize=9)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+    fig.colorbar(image, ax=axes, label="normalised awareness Z", shrink=0.8)
+    fig.suptitle("Fig. 5: awareness map of the best-aware agent, evaluation episode 1")
+    return fig
+
+
+def fig6_awareness_over_time(groups: dict[Config, dict[str, list[Run]]]) -> Figure | None:
+    """Mean Z of the Table I agent at each step, mean +- 1 std over all evaluation episodes
+    (of all seeds), one panel per configuration of :data:`FIG6_CONFIGS` with results."""
+    panels = [c for c in FIG6_CONFIGS if groups.get(c)]
+    if not panels:
+        return None
+    fig = Figure(figsize=(4.2 * len(panels), 3.8), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
+    for ax, config in zip(axes, panels, strict=True):
+        methods = groups[config]
+        baseline = best_baseline(methods)
+        for method in (*LEARNED, baseline):
+            curves = [c for run in methods.get(method, [])
+                      for c in run.result.get("awareness_over_time", [])]
+            if not curves:
+                continue
+            length = min(map(len, curves))
+            z = np.array([c[:length] for c in curves])
+            mean, std = z.mean(0), z.std(0)
+            steps = np.arange(1, length + 1)
+            colour = COLOURS.get(method, BASELINE_COLOUR)
+            ax.plot(steps, mean, color=colour,
+                    label=f"{method_label(method).removeprefix('covrl ')} (n = {len(z)})")
+            ax.fill_between(steps, mean - std, mean + std, color=colour, alpha=0.2, lw=0)
+        ax.set_title(fmt_config(config), fontsize=10)
+        ax.set_xlabel(f"time step k ({STEP_SECONDS:g} s per step)")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, title="line: mean; band: ± 1 std", title_fontsize=8)
+    axes[0].set_ylabel("mean normalised awareness Z of the best agent")
+    fig.suptitle("Fig. 6: awareness over time over the evaluation episodes")
+    return fig
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` into a temporary file beside ``path``, then rename it over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def save_figure(fig: Figure, path: Path) -> None:
+    write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
+
+
+def gif_name(run: Run) -> str:
+    n, sigma, comm = run.config
+    seed = "" if run.seed is None else f"_seed{run.seed}"
+    return f"{run.method}_N{n}_sigma{sigma:g}_R{comm:g}{seed}.gif"
+
+
+def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path) -> list[Path]:
+    """Per configuration, the rollout of the learned method with the higher mean awareness
+    (its best seed)."""
+    written = []
+    for config in sorted(groups):
+        learned = {m: rs for m, rs in groups[config].items() if m in LEARNED}
+        if not learned:
+            continue
+        method = max(method_order(learned), key=lambda m: pooled_mean(learned[m]))
+        runs = [r for r in learned[method] if (r.path / "rollout.gif").exists()]
+        if not runs:
+            continue
+        run = max(runs, key=lambda r: r.result["mean_awareness"])
+        target = out / "gifs" / gif_name(run)
+        write_atomic(target, lambda tmp, src=run.path / "rollout.gif": shutil.copyfile(src, tmp))
+        written.append(target)
+    return written
+
+
+def write_report(dirs: Iterable[Path], out: Path, log=print) -> list[Path]:
+    """Every output of the report into ``out``; returns the paths written."""
+    runs = find_runs(dirs)
+    if not runs:
+        raise SystemExit("covrl-report: no results.json under " + ", ".join(map(str, dirs)))
+    groups = group_runs(runs)
+    out.mkdir(parents=True, exist_ok=True)
+    table = table1_markdown(groups, load_paper_table())
+    write_atomic(out / "table1.md", lambda tmp: tmp.write_text(table, encoding="utf-8"))
+    written = [out / "table1.md"]
+    figures = (("fig4_reward.png", fig4_reward, "no training run with logged rewards"),
+               ("fig5_awareness_maps.png", fig5_awareness_maps,
+                "no eval_maps.npz for " + "; ".join(map(fmt_config, FIG5_CONFIGS))),
+               ("fig6_awareness_over_time.png", fig6_awareness_over_time,
+                "no results for " + "; ".join(map(fmt_config, FIG6_CONFIGS))))
+    for name, make, missing in figures:
+        fig = make(groups)
+        if fig is None:
+            log(f"skipped {name}: {missing}")
+            continue
+        save_figure(fig, out / name)
+        written.append(out / name)
+    written += copy_gifs(groups, out)
+    log(f"{len(runs)} runs in {len(groups)} configurations")
+    for path in written:
+        log(f"wrote {path}")
+    return written
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="covrl-report",
+        description="Table I (against the paper's values), Figs. 4-6 and rollout GIFs from the "
+                    "results.json files of trainings and baseline evaluations.")
+    parser.add_argument("dirs", nargs="+", type=Path, metavar="DIR",
+                        help="folders searched recursively for results.json")
+    parser.add_argument("--out", type=Path, default=Path("report"),
+                        help="output folder (default: ./report)")
+    args = parser.parse_args(argv)
+    write_report(args.dirs, args.out)
+
+
+if __name__ == "__main__":
+    main()
