@@ -9,7 +9,7 @@ defaults:
   - logger: tensorboard
   - eval: default
   - _self_
-
+  - experiment: null       # e.g. experiment=table1 (conf/experiment/)
 
 hydra:
   run:

@@ -7,6 +7,7 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import time
@@ -65,6 +66,27 @@ def episode_metrics(data: TensorDictBase, n_agents: int) -> dict[str, float]:
     return metrics
 
 
+def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg) -> TensorDictBase:
+    """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
+    mean of each loss term (and the gradient norm) over the minibatches."""
+    with torch.no_grad():
+        loss_module.value_estimator(data, params=loss_module.critic_network_params,
+                                    target_params=loss_module.target_critic_network_params)
+    buffer.extend(data.reshape(-1))
+    losses = []
+    for _ in range(train_cfg.epochs):
+        for _ in range(data.numel() // buffer.batch_size):
+            loss_vals = loss_module(buffer.sample())
+            loss = sum(loss_vals[k] for k in LOSS_TERMS)
+            loss.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
+                                                       train_cfg.max_grad_norm)
+            optim.step()
+            optim.zero_grad()
+            losses.append(loss_vals.detach().set("grad_norm", grad_norm))
+    return torch.stack(losses).mean()
+
+
 def make_logger(cfg, run_dir: Path):
     if cfg.logger.backend == "csv":
         return CSVLogger(exp_name="train", log_dir=str(run_dir / "logs"))
@@ -81,8 +103,16 @@ def git_revision() -> str:
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload."""
+    """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload.
+
+    A run dir that already holds ``results.json`` is done: it is returned, not retrained
+    (so a re-run sweep skips finished runs); one that holds a checkpoint is resumed.
+    """
     validate(cfg)
+    done = run_dir / "results.json"
+    if done.exists():
+        print(f"{done} exists: skipping this run")
+        return json.loads(done.read_text())
     run_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     if cfg.train.threads:
@@ -132,27 +162,13 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     try:
         for data in collector if frames < total_frames else ():
             collected = time.perf_counter()
-            with torch.no_grad():
-                loss_module.value_estimator(data, params=loss_module.critic_network_params,
-                                            target_params=loss_module.target_critic_network_params)
-            buffer.extend(data.reshape(-1))
-            losses = []
-            for _ in range(cfg.train.epochs):
-                for _ in range(frames_per_batch // buffer.batch_size):
-                    loss_vals = loss_module(buffer.sample())
-                    loss = sum(loss_vals[k] for k in LOSS_TERMS)
-                    loss.backward()
-                    grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
-                                                               cfg.train.max_grad_norm)
-                    optim.step()
-                    optim.zero_grad()
-                    losses.append(loss_vals.detach().set("grad_norm", grad_norm))
+            losses = ppo_update(loss_module, optim, buffer, data, cfg.train)
             collector.update_policy_weights_()
             iteration += 1
             frames += data.numel()
 
             metrics = episode_metrics(data, env.base_env.n_agents)
-            for key, value in torch.stack(losses).mean().items():
+            for key, value in losses.items():
                 metrics[f"loss/{key}"] = float(value)
             now = time.perf_counter()
             metrics["time/collect_seconds"] = collected - tick
@@ -180,7 +196,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     bar.close()
 
     result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
-    result.update(config=OmegaConf.to_container(cfg, resolve=True), git_revision=git_revision(),
+    result.update(method=cfg.algo.name, config=OmegaConf.to_container(cfg, resolve=True),
+                  git_revision=git_revision(),
                   wall_seconds=time.perf_counter() - started, frames=frames,
                   iterations=iteration)
     write_json_atomic(run_dir / "results.json", result)
