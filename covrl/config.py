@@ -5,6 +5,7 @@ values; these dataclasses say what may be picked."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
@@ -108,6 +109,40 @@ class EvaluateConfig:
     output: str | None = None
 
 
+@dataclass
+class RandomBaselineConfig:
+    """Uniform actions from the baseline's own generator."""
+
+    name: str = "random"
+    seed: int = 0
+
+
+@dataclass
+class LawnmowerBaselineConfig:
+    """A fixed closed sweep of the agent's own strip of columns; no parameters."""
+
+    name: str = "lawnmower"
+
+
+@dataclass
+class GreedyBaselineConfig:
+    """Head for the largest awareness deficit, discounted by ``gamma ** distance``."""
+
+    name: str = "greedy"
+    gamma: float = 0.7
+
+
+@dataclass
+class BaselineRunConfig:
+    """``python -m covrl.baselines.run baseline=<name>``: score a non-learned controller."""
+
+    baseline: Any = MISSING
+    env: EnvConfig = MISSING
+    eval: EvalConfig = MISSING
+    device: str = "cpu"
+    threads: int | None = None
+
+
 ALGOS = ("ippo", "mappo")
 ACTIVATIONS = ("relu", "tanh")
 LOGGERS = ("tensorboard", "csv")
@@ -118,6 +153,10 @@ def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
+    cs.store(name="baseline_run_schema", node=BaselineRunConfig)
+    for name, node in (("random", RandomBaselineConfig), ("lawnmower", LawnmowerBaselineConfig),
+                       ("greedy", GreedyBaselineConfig)):
+        cs.store(group="baseline", name=f"{name}_schema", node=node)
     for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
                         ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):
         cs.store(group=group, name=f"{group}_schema", node=node)

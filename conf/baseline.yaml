@@ -1,0 +1,23 @@
+# python -m covrl.baselines.run baseline=<random|lawnmower|greedy>: score a non-learned
+# controller with the same evaluation as the learned policies (Table I metrics).
+# The twelve paper configurations, all three baselines:
+#   python -m covrl.baselines.run -m baseline=random,lawnmower,greedy env.n_agents=2,4,6 \
+#     env.sensing_radius=5,7 env.comm_range=5,15
+defaults:
+  - baseline_run_schema
+  - baseline: greedy
+  - env: paper
+  - eval: default
+  - _self_
+
+device: cpu               # torch device of the env and the controller
+threads: null             # torch intra-op threads; null: torch's default
+
+hydra:
+  run:
+    dir: outputs/baselines/${now:%Y-%m-%d}/${now:%H-%M-%S}_${baseline.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}
+  sweep:
+    dir: multirun/baselines/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${baseline.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}
+  job:
+    chdir: false
