@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test bench table1 clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,15 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
+	$(BIN)/python benchmarks/train_speed.py
+
+# Table I: 24 trainings (2 at a time, one core each), the 36 baseline evaluations, the report.
+table1: $(STAMP)
+	$(BIN)/covrl-train -m experiment=table1 hydra/launcher=local train.threads=1
+	$(BIN)/python -m covrl.baselines.run -m baseline=random,lawnmower,greedy \
+		env.n_agents=2,4,6 env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 \
+		hydra.sweep.dir=multirun/baselines
+	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results
 
 clean:
 	rm -rf $(VENV) outputs multirun runs

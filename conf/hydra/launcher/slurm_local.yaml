@@ -1,5 +1,5 @@
 # The Slurm path without Slurm: submitit runs the jobs as local processes (for testing).
-#   covrl-train -m experiment=table1 hydra/launcher=submitit_local
+#   covrl-train -m experiment=table1 hydra/launcher=slurm_local
 defaults:
   - submitit_local
 
