@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
@@ -150,34 +151,50 @@ def fiedler(adjacency: torch.Tensor, connected: torch.Tensor) -> torch.Tensor:
 
 
 def sense(position: torch.Tensor, width: int, height: int, sense_d2: int) -> torch.Tensor:
-    """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta where True."""
-    xs = torch.arange(width, device=position.device)
-    ys = torch.arange(height, device=position.device)
-    dx = xs - position[..., 0, None]  # [B, N, W]
-    dy = ys - position[..., 1, None]  # [B, N, H]
-    return (dy * dy).unsqueeze(-1) + (dx * dx).unsqueeze(-2) <= sense_d2
+    """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta where True.
+
+    Works on flat cells with float coordinates: a fused kernel then runs one vector loop
+    over all ``M`` cells instead of a masked tail on every row. Exact for ``M < 2**22``,
+    where ``floor((l + 1/2) / W)`` cannot round across an integer.
+    """
+    cell = torch.arange(width * height, device=position.device, dtype=torch.float32)
+    y = ((cell + 0.5) * (1.0 / width)).floor()
+    x = cell - y * width
+    pos = position.float()
+    dx = x - pos[..., 0, None]  # [B, N, M]
+    dy = y - pos[..., 1, None]
+    return (dx * dx + dy * dy <= sense_d2).unflatten(-1, (height, width))
+
+
+def _links(neighbourhood: torch.Tensor, extra: int):
+    """``(offset, linked)`` for each cyclic agent offset: ``linked[b, i]`` says whether agent
+    ``(i + offset) % N`` is in N_i, shaped ``[B, N, 1, ...]`` (``extra`` ones) to broadcast.
+
+    Walking the offsets pairs every agent with one other at once, so the neighbourhood ops
+    below are ``[B, N, ...]`` ops and no ``[B, N, N, ...]`` intermediate exists; ``roll``
+    is pure index arithmetic, which ``torch.compile`` fuses into one loop over the cells.
+    """
+    n = neighbourhood.shape[-1]
+    for offset in range(1, n):
+        linked = neighbourhood.roll(-offset, -1).diagonal(dim1=-2, dim2=-1)
+        yield offset, linked.reshape(*linked.shape, *(1,) * extra)
 
 
 def neighbourhood_max(values: torch.Tensor, neighbourhood: torch.Tensor) -> torch.Tensor:
     """``max_{j in N_i} values_j`` for ``values [B, N, ...]`` and a neighbourhood that holds
-    the diagonal ``[B, N, N]``. Accumulated over the N-1 cyclic agent offsets, each a
-    ``[B, N, ...]`` op, so no ``[B, N, N, ...]`` intermediate exists."""
-    n = values.shape[1]
-    extra = (1,) * (values.dim() - 2)
-    agents = torch.arange(n, device=values.device)
+    the diagonal ``[B, N, N]``."""
     out = values
-    for offset in range(1, n):
-        other = (agents + offset) % n
-        linked = neighbourhood[:, agents, other].view(-1, n, *extra)
-        out = torch.maximum(out, torch.where(linked, values[:, other], values))
+    for offset, linked in _links(neighbourhood, values.dim() - 2):
+        out = torch.where(linked, torch.maximum(out, values.roll(-offset, 1)), out)
     return out
 
 
 def sensing_count(sensed: torch.Tensor, neighbourhood: torch.Tensor) -> torch.Tensor:
     """Number of agents of each closed neighbourhood sensing each cell ``[B, N, H, W]``."""
-    b, n, h, w = sensed.shape
-    count = neighbourhood.float() @ sensed.view(b, n, h * w).float()
-    return count.view(b, n, h, w)
+    count = sensed.float()
+    for offset, linked in _links(neighbourhood, sensed.dim() - 2):
+        count = count + (linked & sensed.roll(-offset, 1)).float()
+    return count
 
 
 def update_awareness(awareness, count, neighbourhood, alpha: float, beta: float):
@@ -198,12 +215,32 @@ def update_last_visit(last_visit, count, neighbourhood, step):
     return torch.where(count > 0, now, neighbourhood_max(last_visit, neighbourhood))
 
 
+def _tenth_root_coefficients(degree: int = 7) -> tuple[float, ...]:
+    """Monomial coefficients, lowest first, of the Chebyshev interpolant of
+    ``(1 + t)^(-1/10)`` on ``0 <= t <= 1``; degree 7 is within 1e-7 relative, below float32's
+    epsilon, and a polynomial fuses into a few multiply-adds where ``pow`` is a costly call."""
+    fit = np.polynomial.Chebyshev.interpolate(lambda t: (1.0 + t) ** -0.1, degree, domain=(0, 1))
+    return tuple(float(c) for c in fit.convert(kind=np.polynomial.Polynomial).coef)
+
+
+TENTH_ROOT = _tenth_root_coefficients()
+
+
 def normalise(awareness: torch.Tensor) -> torch.Tensor:
-    """Eq. (7): ``Z = zeta / (1 + zeta^10)^(1/10)``, overflow-free for any zeta > 0."""
-    small = awareness <= 1.0
-    below = awareness * (1.0 + awareness.pow(10)).pow(-0.1)
-    above = (1.0 + awareness.pow(-10)).pow(-0.1)
-    return torch.where(small, below, above)
+    """Eq. (7): ``Z = zeta / (1 + zeta^10)^(1/10)``, overflow-free for any zeta > 0.
+
+    Above 1 it equals ``(1 + zeta^-10)^(-1/10)``, so ``Z = min(zeta, 1) (1 + t)^(-1/10)``
+    with ``t = min(zeta, 1/zeta)^10`` in [0, 1] on both sides: nothing overflows, and
+    :data:`TENTH_ROOT` approximates the root there.
+    """
+    # Below r = 0.2 the root rounds to 1 anyway; the floor keeps t a normal float, since
+    # subnormal arithmetic is ~30x slower on x86 and long episodes decay zeta that far.
+    r2 = torch.minimum(awareness, awareness.reciprocal()).clamp_min(1e-3).square()
+    t = r2.square().square() * r2
+    root = TENTH_ROOT[-1]
+    for c in reversed(TENTH_ROOT[:-1]):
+        root = root * t + c
+    return awareness.clamp_max(1.0) * root
 
 
 def exploration_flags(sensed, last_visit_before, step, h_T: int):
@@ -218,7 +255,7 @@ def reward_terms(p: CoverageParams, z_sum, z_sum_before, explore, connected, out
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
     return {
         "awareness_gain": p.h_A * (z_sum - z_sum_before),
-        "exploration": p.h_E * explore.flatten(2).sum(-1).float(),
+        "exploration": p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32),
         "connectivity": connectivity.expand_as(z_sum),
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
@@ -273,11 +310,12 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     last_visit = update_last_visit(state.last_visit, count, neighbourhood, k)
     explore = exploration_flags(sensed, state.last_visit, k, p.h_T)
 
-    z = normalise(awareness)
+    observation = observe(position, normalise(awareness), p.width, p.height)
+    z = observation[..., 2:].unflatten(-1, (p.height, p.width))  # a view: Z is written once
     z_sum = z.flatten(2).sum(-1)
     terms = reward_terms(p, z_sum, state.z_sum, explore, connected, out_of_bounds, collided)
     outputs = {
-        "observation": observe(position, z, p.width, p.height),
+        "observation": observation,
         "z": z,
         "reward": sum(terms.values()),
         "lambda2": fiedler(adjacency, connected),
@@ -288,6 +326,13 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
         **terms,
     }
     return CoverageState(position, awareness, last_visit, z_sum, k), outputs
+
+
+def compiled_step(**kwargs):
+    """:func:`step` through ``torch.compile`` (``kwargs`` go to it), by default with static
+    shapes: one graph per (B, N, H, W), its cell-wise work fused into a few loops over the
+    cells (``docs/performance.md``)."""
+    return torch.compile(step, **{"dynamic": False, **kwargs})
 
 
 def initial_positions(b: int, p: CoverageParams, init: str, generator: torch.Generator,
