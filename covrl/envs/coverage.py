@@ -25,8 +25,7 @@ class CoverageEnv(EnvBase):
 
     One agent group ``"agents"``; batch size ``[num_envs]``. See ``docs/model.md`` for the
     model and ``../shared/spec/dynamics.md`` for the contract. ``grid_size`` is ``(W, H)``.
-    ``compile=True`` runs the step through ``torch.compile`` (fastest for large batches; the
-    first step then takes tens of seconds to compile).
+    ``compile=True`` runs the step through ``torch.compile`` (see :meth:`compile`).
 
     Output keys: ``("agents", "observation") [B, N, 2+W*H]``, ``("agents", "position")
     [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness") [B, N, H, W]`` (raw zeta),
@@ -62,7 +61,6 @@ class CoverageEnv(EnvBase):
         h_D: float = 20.0,
         h_B: float = 1.0,
         h_S: float = 20.0,
-        compile: bool = False,
     ):
         width, height = (int(v) for v in grid_size)
         _require(num_envs >= 1, "num_envs", num_envs, ">= 1")
@@ -104,12 +102,29 @@ class CoverageEnv(EnvBase):
         self.sensing_radius = float(sensing_radius)
         self.comm_range = float(comm_range)
         self.init = init
-        self._step_fn = torch.compile(dynamics.step, dynamic=False) if compile else dynamics.step
+        self._step_fn = dynamics.step
         self.state: CoverageState | None = None
         self._make_specs()
         self._generator = torch.Generator(device=self.device)
         self.set_seed(torch.empty((), dtype=torch.int64).random_().item() if seed is None
                       else seed)
+
+    def compile(self, **kwargs) -> CoverageEnv:
+        """Run the pure :func:`dynamics.step` through ``torch.compile``; ``kwargs`` go to it.
+
+        TorchRL's ``EnvBase`` takes the constructor's ``compile=`` keyword before ``__init__``
+        sees it and calls this method, which for ``EnvBase`` would compile
+        ``step_and_maybe_reset`` and leave ``step`` eager. Compiling the tensor maths alone
+        serves both, and the tensordict wiring around it has nothing to fuse. Pays off from
+        B ~ 64; the first step then compiles (~15 s on 2 cores, ~1 s from inductor's cache).
+        """
+        self._step_fn = dynamics.compiled_step(**kwargs)
+        return self
+
+    def eager(self) -> CoverageEnv:
+        """Undo :meth:`compile`."""
+        self._step_fn = dynamics.step
+        return self
 
     def _make_specs(self) -> None:
         b, n = self.batch_size[0], self.n_agents
