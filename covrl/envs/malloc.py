@@ -3,7 +3,8 @@
 Each step allocates and frees a few tensors of ``B * N * H * W`` floats. glibc serves blocks
 over ``M_MMAP_THRESHOLD`` with ``mmap`` and unmaps them on free, so every step pays for fresh,
 zeroed pages. Turning ``mmap`` off for the heap and raising the trim threshold keeps those
-pages mapped; ``benchmarks/env_throughput.py`` measures the gain. A no-op off glibc.
+pages mapped; ``benchmarks/env_throughput.py`` measures the gain (it sets
+``COVRL_NO_MALLOC_TUNING=1`` in a child process to get the untuned baseline). A no-op off glibc.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+import os
 
 M_TRIM_THRESHOLD = -1
 M_MMAP_MAX = -4
@@ -19,6 +21,8 @@ M_MMAP_MAX = -4
 @functools.cache
 def keep_freed_memory() -> bool:
     """Tune glibc's malloc once per process; True if it took effect."""
+    if os.environ.get("COVRL_NO_MALLOC_TUNING") == "1":
+        return False
     name = ctypes.util.find_library("c")
     try:
         libc = ctypes.CDLL(name)
