@@ -1,0 +1,279 @@
+"""Throughput of the coverage env, and how it compares with a plain loop and a memory floor.
+
+For each grid, number of agents N and batch size B it times, per step of all B envs:
+
+- ``pure eager`` / ``pure compiled``: :func:`covrl.envs.dynamics.step`, as is and through
+  :func:`~covrl.envs.dynamics.compiled_step` (compilation timed separately);
+- ``env eager`` / ``env compiled``: ``CoverageEnv.step`` through TorchRL;
+- ``collector``: a ``torchrl.collectors.Collector`` with a random policy on the compiled env;
+- ``reference``: :class:`covrl.envs.reference.ReferenceCoverage`, Python loops over envs and
+  agents. Its cost is linear in B, so it is timed at B <= 4 and extrapolated to B;
+- ``floor``: one ``torch`` copy of as many bytes as a step must at least read and write (the
+  awareness state in, the observation out): ``dst.copy_(src)`` with ``src`` and ``dst`` each
+  of ``awareness.nbytes + observation.nbytes`` bytes.
+
+Every time is the median over repeats of a block of calls, after warm-up. It prints tables,
+ratios and the issue's targets as PASS / MISS; it asserts nothing. The effect of the malloc
+tuning of :mod:`covrl.envs.malloc` is measured in a child process with it turned off.
+
+    .venv/bin/python benchmarks/env_throughput.py           # the full grid
+    .venv/bin/python benchmarks/env_throughput.py --quick   # 30x30, N = 4, B in {1, 1024}
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+import torch
+from torchrl.collectors import Collector
+
+from covrl.envs import CoverageEnv, dynamics
+from covrl.envs.malloc import keep_freed_memory
+from covrl.envs.reference import ReferenceCoverage
+
+PATHS = ("pure eager", "pure compiled", "env eager", "env compiled", "collector", "reference")
+TARGET = dict(grid=30, n_agents=4, batch=1024)
+REFERENCE_BATCH = 4  # the reference loop's cost per env-step does not depend on B
+COLLECTOR_STEPS = 16  # steps per collector batch, fewer when that batch would not fit
+COLLECTOR_BYTES = 2**29
+N_ACTIONS = 16  # distinct random action sets, cycled
+
+
+def per_call(fn, min_time: float, repeats: int) -> float:
+    """Median seconds per call of ``fn`` over ``repeats`` blocks of at least ``min_time``."""
+    start = time.perf_counter()
+    fn()
+    calls = max(1, math.ceil(min_time / max(time.perf_counter() - start, 1e-9)))
+    blocks = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        blocks.append((time.perf_counter() - start) / calls)
+    return statistics.median(blocks)
+
+
+class PureStep:
+    """Calls ``step_fn`` on a state it carries forward, with pre-drawn random actions."""
+
+    def __init__(self, step_fn, env: CoverageEnv, actions: torch.Tensor):
+        self.step_fn, self.params, self.state = step_fn, env.params, env.state
+        self.actions = itertools.cycle(actions)
+
+    def __call__(self):
+        self.state, _ = self.step_fn(self.state, next(self.actions), self.params)
+
+
+class EnvStep:
+    """``env.step`` on one tensordict whose action is replaced before each call."""
+
+    def __init__(self, env: CoverageEnv, actions: torch.Tensor):
+        self.env, self.td, self.actions = env, env.reset(), itertools.cycle(actions)
+
+    def __call__(self):
+        self.td.set(("agents", "action"), next(self.actions))
+        self.env.step(self.td)
+
+
+def collector_step(env: CoverageEnv, batch: int, repeats: int) -> float:
+    """Seconds per env step (of all B envs) of a random-policy collector on ``env``."""
+    w, h = env.grid_size
+    # observation and awareness, in the step's input and its "next", per step of B envs
+    bytes_per_step = 4 * batch * env.n_agents * (2 * h * w + 2) * 2
+    steps = max(1, min(COLLECTOR_STEPS, COLLECTOR_BYTES // bytes_per_step))
+    collector = Collector(env, None, frames_per_batch=batch * steps,
+                          total_frames=batch * steps * (repeats + 2))
+    times, start = [], time.perf_counter()
+    for i, _ in enumerate(collector):
+        now = time.perf_counter()
+        if i >= 2:  # the first batches include the reset and the buffers' allocation
+            times.append((now - start) / steps)
+        start = now
+    collector.shutdown()
+    return statistics.median(times)
+
+
+def reference_step(env: CoverageEnv, actions: torch.Tensor, batch: int, min_time: float,
+                   repeats: int) -> float:
+    """Seconds per step of ``batch`` envs, extrapolated from :data:`REFERENCE_BATCH` envs."""
+    b = min(batch, REFERENCE_BATCH)
+    ref = ReferenceCoverage(env.params, env.state.position[:b].numpy())
+    action = itertools.cycle(actions[:, :b].numpy())
+    return per_call(lambda: ref.step(next(action)), min_time, repeats) / b * batch
+
+
+def floor_copy(env: CoverageEnv, min_time: float, repeats: int) -> float:
+    """Seconds of one copy of the bytes a step must read (awareness) and write (observation)."""
+    w, h = env.grid_size
+    b, n = env.batch_size[0], env.n_agents
+    floats = b * n * h * w + b * n * (2 + h * w)
+    src, dst = torch.rand(floats), torch.empty(floats)
+    return per_call(lambda: dst.copy_(src), min_time, repeats)
+
+
+def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
+            repeats: int) -> dict:
+    """Seconds per step of every path in ``paths`` for one configuration, and the floor."""
+    torch._dynamo.reset()  # one graph per shape; without this dynamo stops compiling at 8
+    config = dict(num_envs=batch, n_agents=n_agents, grid_size=(grid, grid), seed=0)
+    g = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 5, (N_ACTIONS, batch, n_agents), generator=g)
+    eager, compiled = CoverageEnv(**config), CoverageEnv(**config, compile=True)
+    eager.reset()
+    out = {"floor": floor_copy(eager, min_time, repeats)}
+    if "pure eager" in paths:
+        out["pure eager"] = per_call(PureStep(dynamics.step, eager, actions), min_time, repeats)
+    if paths & {"pure compiled", "env compiled", "collector"}:
+        step_fn = dynamics.compiled_step()
+        first = PureStep(step_fn, eager, actions)
+        start = time.perf_counter()
+        first()
+        out["compile s"] = time.perf_counter() - start
+        if "pure compiled" in paths:
+            out["pure compiled"] = per_call(first, min_time, repeats)
+    if "env eager" in paths:
+        out["env eager"] = per_call(EnvStep(eager, actions), min_time, repeats)
+    if "env compiled" in paths:
+        out["env compiled"] = per_call(EnvStep(compiled, actions), min_time, repeats)
+    if "collector" in paths:
+        out["collector"] = collector_step(compiled, batch, repeats)
+    if "reference" in paths:
+        out["reference"] = reference_step(eager, actions, batch, min_time, repeats)
+    return out
+
+
+def untuned_malloc(grid: int, n_agents: int, batch: int, args) -> dict:
+    """The pure steps of one configuration in a child process with glibc's default malloc."""
+    cmd = [sys.executable, __file__, "--grid", str(grid), "--agents", str(n_agents),
+           "--batch", str(batch), "--paths", "pure eager", "pure compiled",
+           "--min-time", str(args.min_time), "--repeats", str(args.repeats), "--json"]
+    env = dict(os.environ, COVRL_NO_MALLOC_TUNING="1")
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.splitlines()[-1])["results"][0]
+
+
+def cells(values, spec: str) -> str:
+    """Format optional numbers with a format ``spec`` like '>8.1f'; a missing one prints '-'."""
+    width = int("".join(c for c in spec.split(".")[0] if c.isdigit()))
+    return " ".join(f"{v:{spec}}" if v is not None else f"{'-':>{width}}" for v in values)
+
+
+def report(rows: list[dict], malloc: dict | None) -> None:
+    print("\nPer step of all B envs; env-steps/s = B / time, agent-steps/s = B N / time.")
+    print("'reference' is timed at B <= 4 and extrapolated linearly to B.\n")
+    print(f"{'grid':>5} {'N':>2} {'B':>5}  {'path':<14} {'ms/step':>10} {'env-steps/s':>12} "
+          f"{'agent-steps/s':>13}")
+    for row in rows:
+        g, n, b = row["grid"], row["n_agents"], row["batch"]
+        for path in PATHS:
+            if path in row:
+                t = row[path]
+                print(f"{g:>2}x{g:<2} {n:>2} {b:>5}  {path:<14} {t * 1e3:10.3f} {b / t:12.4g} "
+                      f"{b * n / t:13.4g}")
+    print("\nRatios, measured in the same run (pure step eager / compiled):")
+    print("  x floor = step / one copy of awareness + observation bytes (lower is better)")
+    print("  x reference = reference loop / step (higher is better)")
+    print("  env overhead = env.step / pure step - 1\n")
+    print(f"{'grid':>5} {'N':>2} {'B':>5} {'floor ms':>9} {'compile s':>9}   "
+          f"{'x floor':^17} {'x reference':^17} {'env overhead':^17}")
+    for row in rows:
+        pure = [row.get("pure eager"), row.get("pure compiled")]
+        floor = [t / row["floor"] if t else None for t in pure]
+        ref = [row["reference"] / t if t and "reference" in row else None for t in pure]
+        env = [row[e] / t - 1 if t and e in row else None
+               for e, t in zip(("env eager", "env compiled"), pure, strict=True)]
+        g = row["grid"]
+        print(f"{g:>2}x{g:<2} {row['n_agents']:>2} {row['batch']:>5} {row['floor'] * 1e3:9.3f} "
+              f"{cells([row.get('compile s')], '>9.1f')}   {cells(floor, '>8.1f')} "
+              f"{cells(ref, '>8.0f')} {cells(env, '>+8.0%')}")
+    if malloc is not None:
+        tuned, untuned = malloc["tuned"], malloc["untuned"]
+        print(f"\nglibc malloc tuning, {malloc['config']}: default malloc / tuned")
+        for path in ("pure eager", "pure compiled"):
+            print(f"  {path:<14} {untuned[path] * 1e3:9.3f} ms / {tuned[path] * 1e3:9.3f} ms"
+                  f" = {untuned[path] / tuned[path]:.2f}x")
+    targets(rows)
+
+
+def targets(rows: list[dict]) -> None:
+    """PASS / MISS for the issue's targets, where the run measured their configuration."""
+    row = next((r for r in rows if all(r[k] == v for k, v in TARGET.items())), None)
+    if row is None or not {"pure eager", "pure compiled"} & row.keys():
+        return
+    kind = min(("eager", "compiled"), key=lambda k: row.get(f"pure {k}", math.inf))
+    step = row[f"pure {kind}"]
+    checks = [("pure step <= 6x floor (ambition 3x)", step / row["floor"], "<=", 6.0)]
+    if "reference" in row:
+        checks.append(("pure step >= 50x the reference loop", row["reference"] / step, ">=", 50))
+    if f"env {kind}" in row:
+        checks.append((f"env.step ({kind}) <= 1.25x pure step", row[f"env {kind}"] / step,
+                       "<=", 1.25))
+    print(f"\nTargets at {TARGET['grid']}x{TARGET['grid']}, N = {TARGET['n_agents']}, "
+          f"B = {TARGET['batch']}, on the faster pure step ({kind}):")
+    for name, value, sense, bound in checks:
+        ok = value <= bound if sense == "<=" else value >= bound
+        print(f"  {'PASS' if ok else 'MISS'}  {name}: {value:.2f}x")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="only 30x30, N = 4, B in {1, 1024}")
+    parser.add_argument("--grid", type=int, nargs="+", default=[30, 64],
+                        help="square grid sides (default: 30 64)")
+    parser.add_argument("--agents", type=int, nargs="+", default=[2, 4, 6])
+    parser.add_argument("--batch", type=int, nargs="+", default=[1, 64, 1024])
+    parser.add_argument("--paths", nargs="+", choices=PATHS, default=list(PATHS))
+    parser.add_argument("--min-time", type=float, default=0.2,
+                        help="seconds per timed block (default 0.2)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed blocks (default 5)")
+    parser.add_argument("--no-malloc", action="store_true",
+                        help="skip the child process without malloc tuning")
+    parser.add_argument("--json", action="store_true", help="print results as one JSON line")
+    args = parser.parse_args()
+    if args.quick:
+        args.grid, args.agents, args.batch = [30], [4], [1, 1024]
+    for name in ("grid", "agents", "batch"):
+        if min(getattr(args, name)) < (2 if name == "grid" else 1):
+            parser.error(f"--{name} {getattr(args, name)}: must be >= 2 for grid, >= 1 otherwise")
+
+    tuned = keep_freed_memory()
+    if not args.json:
+        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
+              f"{platform.processor() or platform.machine()}, malloc tuned: {tuned}, "
+              f"load average {os.getloadavg()[0]:.2f}")
+    rows = []
+    for grid in args.grid:
+        for n_agents in args.agents:
+            for batch in args.batch:
+                row = dict(grid=grid, n_agents=n_agents, batch=batch)
+                row.update(measure(grid, n_agents, batch, set(args.paths), args.min_time,
+                                   args.repeats))
+                rows.append(row)
+                if not args.json:
+                    print(f"  measured {grid}x{grid} N={n_agents} B={batch}", flush=True)
+    if args.json:
+        print(json.dumps({"malloc_tuned": tuned, "results": rows}))
+        return
+    malloc = None
+    pure = {"pure eager", "pure compiled"}
+    if not args.no_malloc and tuned and pure <= set(args.paths):
+        biggest = max(rows, key=lambda r: r["batch"] * r["n_agents"] * r["grid"] ** 2)
+        key = (biggest["grid"], biggest["n_agents"], biggest["batch"])
+        malloc = dict(config="{}x{}, N = {}, B = {}".format(key[0], *key),
+                      tuned=biggest, untuned=untuned_malloc(*key, args))
+    report(rows, malloc)
+    print(f"\nload average at the end {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
