@@ -32,7 +32,7 @@ table1: $(STAMP)
 	$(BIN)/python -m covrl.baselines.run -m baseline=random,lawnmower,greedy \
 		env.n_agents=2,4,6 env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 \
 		hydra.sweep.dir=multirun/baselines
-	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results
+	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results --gif-every 4
 
 clean:
 	rm -rf $(VENV) outputs multirun runs

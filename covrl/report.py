@@ -456,9 +456,23 @@ def gif_name(run: Run) -> str:
     return f"{run.method}_N{n}_sigma{sigma:g}_R{comm:g}{seed}.gif"
 
 
-def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path) -> list[Path]:
+def thin_gif(src: Path, dst: Path, every: int) -> None:
+    """Copy a GIF keeping every ``every``-th frame, each shown ``every`` times as long: the
+    same rollout at a fraction of the size, for a committed report."""
+    import imageio.v3 as iio
+
+    if every == 1:
+        shutil.copyfile(src, dst)
+        return
+    duration = iio.immeta(src).get("duration", 100) * every
+    frames = iio.imread(src, index=None)[::every]
+    iio.imwrite(dst, frames, extension=".gif", plugin="pillow", duration=duration, loop=0)
+
+
+def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path,
+              gif_every: int = 1) -> list[Path]:
     """Per configuration, the rollout of the learned method with the higher mean awareness
-    (its best seed)."""
+    (its best seed), thinned to every ``gif_every``-th frame."""
     written = []
     for config in sorted(groups):
         learned = {m: rs for m, rs in groups[config].items() if m in LEARNED}
@@ -470,12 +484,13 @@ def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path) -> list[Pat
             continue
         run = max(runs, key=lambda r: r.result["mean_awareness"])
         target = out / "gifs" / gif_name(run)
-        write_atomic(target, lambda tmp, src=run.path / "rollout.gif": shutil.copyfile(src, tmp))
+        write_atomic(target, lambda tmp, src=run.path / "rollout.gif":
+                     thin_gif(src, tmp, gif_every))
         written.append(target)
     return written
 
 
-def write_report(dirs: Iterable[Path], out: Path, log=print) -> list[Path]:
+def write_report(dirs: Iterable[Path], out: Path, log=print, gif_every: int = 1) -> list[Path]:
     """Every output of the report into ``out``; returns the paths written."""
     runs = find_runs(dirs)
     if not runs:
@@ -497,7 +512,7 @@ def write_report(dirs: Iterable[Path], out: Path, log=print) -> list[Path]:
             continue
         save_figure(fig, out / name)
         written.append(out / name)
-    written += copy_gifs(groups, out)
+    written += copy_gifs(groups, out, gif_every)
     log(f"{len(runs)} runs in {len(groups)} configurations")
     for path in written:
         log(f"wrote {path}")
@@ -513,8 +528,12 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="folders searched recursively for results.json")
     parser.add_argument("--out", type=Path, default=Path("report"),
                         help="output folder (default: ./report)")
+    parser.add_argument("--gif-every", type=int, default=1, metavar="K",
+                        help="keep every K-th frame of the copied GIFs (default: 1, all)")
     args = parser.parse_args(argv)
-    write_report(args.dirs, args.out)
+    if args.gif_every < 1:
+        parser.error(f"--gif-every={args.gif_every} is not allowed: it must be >= 1")
+    write_report(args.dirs, args.out, gif_every=args.gif_every)
 
 
 if __name__ == "__main__":

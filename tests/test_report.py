@@ -203,3 +203,19 @@ def test_cli_runs_as_a_module_and_rejects_a_missing_folder(sweep, tmp_path):
     assert (out / "table1.md").exists() and "wrote" in done.stdout
     with pytest.raises(SystemExit, match="is not a folder"):
         report.main([str(tmp_path / "nowhere")])
+
+
+def test_thin_gif_keeps_every_kth_frame_for_longer(tmp_path):
+    import imageio.v3 as iio
+    import numpy as np
+
+    from covrl.report import thin_gif
+
+    frames = np.stack([np.full((4, 5, 3), 40 * i, dtype=np.uint8) for i in range(6)])
+    src, dst = tmp_path / "a.gif", tmp_path / "b.gif"
+    iio.imwrite(src, frames, extension=".gif", plugin="pillow", duration=100, loop=0)
+    thin_gif(src, dst, 3)
+    kept = iio.imread(dst, index=None)
+    assert len(kept) == 2
+    assert abs(int(kept[1][0, 0, 0]) - 120) <= 8  # frame 3 of the source
+    assert iio.immeta(dst)["duration"] == 300
