@@ -248,8 +248,8 @@ def main() -> None:
 
     tuned = keep_freed_memory()
     if not args.json:
-        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-              f"{platform.processor() or platform.machine()}, malloc tuned: {tuned}, "
+        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads on {os.cpu_count()} "
+              f"CPUs ({platform.machine()}), malloc tuned: {tuned}, "
               f"load average {os.getloadavg()[0]:.2f}")
     rows = []
     for grid in args.grid:
