@@ -43,8 +43,8 @@ from covrl.envs.reference import ReferenceCoverage
 PATHS = ("pure eager", "pure compiled", "env eager", "env compiled", "collector", "reference")
 TARGET = dict(grid=30, n_agents=4, batch=1024)
 REFERENCE_BATCH = 4  # the reference loop's cost per env-step does not depend on B
-COLLECTOR_STEPS = 16  # steps per collector batch, fewer when that batch would not fit
-COLLECTOR_BYTES = 2**29
+COLLECTOR_STEPS = 16  # steps per collector batch, fewer where that batch would pass:
+COLLECTOR_BYTES = 2**29  # the most memory one collector batch may take
 N_ACTIONS = 16  # distinct random action sets, cycled
 
 

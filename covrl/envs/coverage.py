@@ -115,8 +115,9 @@ class CoverageEnv(EnvBase):
         TorchRL's ``EnvBase`` takes the constructor's ``compile=`` keyword before ``__init__``
         sees it and calls this method, which for ``EnvBase`` would compile
         ``step_and_maybe_reset`` and leave ``step`` eager. Compiling the tensor maths alone
-        serves both, and the tensordict wiring around it has nothing to fuse. Pays off from
-        B ~ 64; the first step then compiles (~15 s on 2 cores, ~1 s from inductor's cache).
+        serves both, and the tensordict wiring around it has nothing to fuse. Faster at every
+        batch size measured (2.6x at B = 1, 11x at B = 1024: ``docs/performance.md``); the first
+        step of each new shape compiles (4-10 s on 2 cores, ~1 s from inductor's disk cache).
         """
         self._step_fn = dynamics.compiled_step(**kwargs)
         return self
