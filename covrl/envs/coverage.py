@@ -65,6 +65,9 @@ class CoverageEnv(EnvBase):
         width, height = (int(v) for v in grid_size)
         _require(num_envs >= 1, "num_envs", num_envs, ">= 1")
         _require(width >= 2 and height >= 2, "grid_size", grid_size, "(W, H) with W, H >= 2")
+        # dynamics.sense computes cell coordinates in float32, exact below 2**22 cells
+        _require(width * height < 2**22, "grid_size", grid_size,
+                 "(W, H) with W * H < 4194304 cells")
         _require(1 <= n_agents <= width * height, "n_agents", n_agents,
                  f"between 1 and the number of cells ({width * height})")
         for name, value in (("cell_size", cell_size), ("sensing_radius", sensing_radius),

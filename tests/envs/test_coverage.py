@@ -128,6 +128,7 @@ BAD = [
     (dict(n_agents=0), "n_agents"),
     (dict(n_agents=10, grid_size=(3, 3)), "n_agents"),
     (dict(grid_size=(1, 5)), "grid_size"),
+    (dict(grid_size=(2048, 2048)), "grid_size"),
     (dict(cell_size=0.0), "cell_size"),
     (dict(sensing_radius=-1.0), "sensing_radius"),
     (dict(beta=0.0), "beta"),
