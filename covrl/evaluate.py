@@ -7,7 +7,6 @@ and writes ``("agents", "action")`` can be scored, learned or not.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm import tqdm
 
 from covrl import config as config_module
+from covrl.atomic import write_atomic, write_json_atomic
 from covrl.checkpoint import load_checkpoint
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
@@ -117,10 +117,10 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         w, h = env.grid_size
-        save_npz_atomic(out_dir / "eval_maps.npz",
-                        z_first=stats["z_first"].view(-1, env.n_agents, h, w).numpy(),
-                        z_final=stats["z_final"].view(-1, env.n_agents, h, w).numpy(),
-                        best_agent=np.array(result["per_episode"]["best_agent"]))
+        maps = {"z_first": stats["z_first"].view(-1, env.n_agents, h, w).numpy(),
+                "z_final": stats["z_final"].view(-1, env.n_agents, h, w).numpy(),
+                "best_agent": np.array(result["per_episode"]["best_agent"])}
+        write_atomic(out_dir / "eval_maps.npz", lambda tmp: save_npz(tmp, maps))
         if eval_cfg.gif:
             from covrl.envs.render import save_gif
 
@@ -128,20 +128,13 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
     return result
 
 
+def save_npz(path: Path, arrays: dict) -> None:
+    with open(path, "wb") as f:  # a file object: numpy would append ".npz" to a path
+        np.savez_compressed(f, **arrays)
+
+
 def table1_row(result: dict) -> str:
     return "  ".join(f"{k}={result[k]:.4f}" for k in TABLE1)
-
-
-def save_npz_atomic(path: Path, **arrays) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(path)
-
-
-def write_json_atomic(path: Path, payload: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=1))
-    tmp.replace(path)
 
 
 config_module.register()

@@ -34,11 +34,10 @@ import argparse
 import csv
 import json
 import math
-import os
 import shutil
 import statistics
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -46,6 +45,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
+
+from covrl.atomic import write_atomic
 
 LEARNED = ("ippo", "mappo")
 BASELINES = ("random", "lawnmower", "greedy")  # display order; other names follow, sorted
@@ -433,18 +434,6 @@ def fig6_awareness_over_time(groups: dict[Config, dict[str, list[Run]]]) -> Figu
 
 
 # --- writing ---------------------------------------------------------------------------------
-
-def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` into a temporary file beside ``path``, then rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
 
 def save_figure(fig: Figure, path: Path) -> None:
     write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))

@@ -26,11 +26,12 @@ from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
 from covrl import config as config_module
+from covrl.atomic import write_json_atomic
 from covrl.checkpoint import load_checkpoint, restore_rng_states, rng_states, save_checkpoint
 from covrl.config import env_kwargs, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import REWARD_TERMS
-from covrl.evaluate import evaluate, table1_row, write_json_atomic
+from covrl.evaluate import evaluate, table1_row
 from covrl.metrics import connectivity_score
 from covrl.models import make_actor, make_critic, make_loss
 

@@ -21,10 +21,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from covrl import config as config_module
+from covrl.atomic import write_json_atomic
 from covrl.baselines import BASELINES
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
-from covrl.evaluate import CONF_DIR, evaluate, table1_row, write_json_atomic
+from covrl.evaluate import CONF_DIR, evaluate, table1_row
 
 
 def make_baseline(cfg: DictConfig, device: str = "cpu"):
