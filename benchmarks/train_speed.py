@@ -17,13 +17,11 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs.utils import step_mdp
 
 from covrl.config import register
 from covrl.models import make_actor, make_critic, make_loss
-from covrl.train import make_train_env, ppo_update
+from covrl.train import make_buffer, make_train_env, ppo_update
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
 
@@ -55,9 +53,7 @@ def measure(n_agents: int, iterations: int, overrides: list[str]) -> dict:
                             cfg.algo, cfg.train)
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
-    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(batch),
-                                    sampler=SamplerWithoutReplacement(),
-                                    batch_size=min(cfg.train.minibatch_size, batch))
+    buffer = make_buffer(batch, cfg.train)
     collector = Collector(env, actor, frames_per_batch=batch,
                           total_frames=batch * (iterations + 1),
                           auto_register_policy_transforms=False)

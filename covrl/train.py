@@ -67,6 +67,15 @@ def episode_metrics(data: TensorDictBase, n_agents: int) -> dict[str, float]:
     return metrics
 
 
+def make_buffer(frames_per_batch: int, train_cfg) -> TensorDictReplayBuffer:
+    """One iteration's frames, sampled in minibatches without replacement."""
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(frames_per_batch, device=train_cfg.device),
+        sampler=SamplerWithoutReplacement(),
+        batch_size=min(train_cfg.minibatch_size, frames_per_batch),
+    )
+
+
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg) -> TensorDictBase:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches."""
@@ -151,11 +160,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                           total_frames=max(total_frames - frames, frames_per_batch),
                           device=device, storing_device=device,
                           auto_register_policy_transforms=False)
-    buffer = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(frames_per_batch, device=device),
-        sampler=SamplerWithoutReplacement(),
-        batch_size=min(cfg.train.minibatch_size, frames_per_batch),
-    )
+    buffer = make_buffer(frames_per_batch, cfg.train)
     logger = make_logger(cfg, run_dir)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # schedulers preempt with TERM
