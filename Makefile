@@ -1,4 +1,5 @@
 # The two quick-start commands: `make run` and `make test`. Both create .venv when missing.
+# `make test` is what CI runs: ruff, the test suite, then the installed-wheel check.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -21,6 +22,7 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check covrl tests benchmarks
 	$(BIN)/python -m pytest -q
+	bash .ci/wheel_check
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
@@ -28,11 +30,11 @@ bench: $(STAMP)
 
 # Table I: 24 trainings (2 at a time, one core each), the 36 baseline evaluations, the report.
 table1: $(STAMP)
-	$(BIN)/covrl-train -m experiment=table1 hydra/launcher=local train.threads=1
-	$(BIN)/python -m covrl.baselines.run -m baseline=random,lawnmower,greedy \
+	$(BIN)/covrl-train -m experiment=table1 hydra/launcher=local threads=1
+	$(BIN)/covrl-baseline -m baseline=random,lawnmower,greedy \
 		env.n_agents=2,4,6 env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 \
 		hydra.sweep.dir=multirun/baselines
-	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results --gif-every 4
+	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results
 
 clean:
 	rm -rf $(VENV) outputs multirun runs

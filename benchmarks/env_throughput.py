@@ -86,7 +86,7 @@ class EnvStep:
 
 def collector_step(env: CoverageEnv, batch: int, repeats: int) -> float:
     """Seconds per env step (of all B envs) of a random-policy collector on ``env``."""
-    w, h = env.grid_size
+    w, h = env.params.grid_size
     # observation and awareness, in the step's input and its "next", per step of B envs
     bytes_per_step = 4 * batch * env.n_agents * (2 * h * w + 2) * 2
     steps = max(1, min(COLLECTOR_STEPS, COLLECTOR_BYTES // bytes_per_step))
@@ -113,7 +113,7 @@ def reference_step(env: CoverageEnv, actions: torch.Tensor, batch: int, min_time
 
 def floor_copy(env: CoverageEnv, min_time: float, repeats: int) -> float:
     """Seconds of one copy of the bytes a step must read (awareness) and write (observation)."""
-    w, h = env.grid_size
+    w, h = env.params.grid_size
     b, n = env.batch_size[0], env.n_agents
     floats = b * n * h * w + b * n * (2 + h * w)
     src, dst = torch.rand(floats), torch.empty(floats)

@@ -12,18 +12,15 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
 from torchrl.collectors import Collector
 from torchrl.envs.utils import step_mdp
 
-from covrl.config import register
+from covrl.config import compose_config
+from covrl.envs.malloc import keep_freed_memory
 from covrl.models import make_actor, make_critic, make_loss
 from covrl.train import make_buffer, make_train_env, ppo_update
-
-CONF = str(Path(__file__).resolve().parent.parent / "conf")
 
 
 def split_collection(env, actor, steps: int) -> tuple[float, float]:
@@ -44,16 +41,15 @@ def split_collection(env, actor, steps: int) -> tuple[float, float]:
 
 
 def measure(n_agents: int, iterations: int, overrides: list[str]) -> dict:
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose("config", overrides=[f"env.n_agents={n_agents}", *overrides])
+    cfg = compose_config("config", [f"env.n_agents={n_agents}", *overrides])
     torch.manual_seed(0)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, "cpu")
     loss_module = make_loss(actor, make_critic(env, cfg.model, cfg.algo, "cpu"), env,
-                            cfg.algo, cfg.train)
+                            cfg.algo, cfg.train, "cpu")
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
-    buffer = make_buffer(batch, cfg.train)
+    buffer = make_buffer(batch, cfg.train, "cpu")
     collector = Collector(env, actor, frames_per_batch=batch,
                           total_frames=batch * (iterations + 1),
                           auto_register_policy_transforms=False)
@@ -91,7 +87,7 @@ def main() -> None:
                         help="timed iterations per N (each: one episode in every env)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. algo=mappo")
     args = parser.parse_args()
-    register()
+    keep_freed_memory()
     rows = [measure(n, args.iterations, args.overrides) for n in args.agents]
     print(f"torch threads: {torch.get_num_threads()}; overrides: {args.overrides or 'none'}")
     header = list(rows[0])

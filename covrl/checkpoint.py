@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 from covrl.atomic import write_atomic
 
@@ -32,3 +33,33 @@ def restore_rng_states(states: dict) -> None:
     torch.set_rng_state(states["torch"])
     np.random.set_state(states["numpy"])
     random.setstate(states["python"])
+
+
+class TrainingCheckpoint:
+    """Everything a training run needs to continue where it stopped: the actor, the loss
+    module (critic, value normalisation), the optimiser, the counters, every RNG state and the
+    env's generator, with the resolved config (which rebuilds the actor for evaluation)."""
+
+    def __init__(self, path: Path, cfg, env, actor, loss_module, optim):
+        self.path, self.cfg = Path(path), cfg
+        self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
+
+    def restore(self, resume: str | None) -> tuple[int, int]:
+        """Load ``resume`` (or this run's own checkpoint, if it left one); returns
+        ``(iteration, frames)``, ``(0, 0)`` when there is nothing to resume."""
+        resume = resume or (str(self.path) if self.path.exists() else None)
+        if not resume:
+            return 0, 0
+        saved = load_checkpoint(resume)
+        self.loss_module.load_state_dict(saved["loss_module"])
+        self.optim.load_state_dict(saved["optimizer"])
+        restore_rng_states(saved["rng"])
+        self.env.set_rng_state(saved["env_rng"])
+        return saved["iteration"], saved["frames"]
+
+    def save(self, iteration: int, frames: int) -> None:
+        save_checkpoint(self.path, actor=self.actor.state_dict(),
+                        loss_module=self.loss_module.state_dict(),
+                        optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
+                        rng=rng_states(), env_rng=self.env.rng_state(),
+                        config=OmegaConf.to_container(self.cfg, resolve=True))

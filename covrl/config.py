@@ -1,97 +1,102 @@
 """Structured configs: every hyperparameter, typed, registered in Hydra's ConfigStore so that
-a misspelt key or a wrong type fails before anything runs. The YAML files in ``conf/`` pick
-values; these dataclasses say what may be picked."""
+a misspelt key or a wrong type fails before anything runs.
+
+The YAML files in ``covrl/conf/`` (shipped inside the package) are the one place the values
+live; these dataclasses only say what may be picked, so their fields carry no defaults. The
+env schema is derived from :class:`covrl.envs.dynamics.CoverageParams`, the one list of the
+model's parameters.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+import typing
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from covrl.envs.dynamics import CoverageParams
+
+CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
 
-@dataclass
-class EnvConfig:
-    """The arguments of :class:`covrl.envs.CoverageEnv` (default: the paper preset)."""
+def _env_schema() -> type:
+    """``CoverageParams``'s constructor arguments as a Hydra schema (a ``grid_size`` tuple
+    becomes a ``[W, H]`` list), plus ``compile``."""
+    hints = typing.get_type_hints(CoverageParams)
+    fields = [(f.name, list[int] if f.name == "grid_size" else hints[f.name], MISSING)
+              for f in dataclasses.fields(CoverageParams) if f.init]
+    return dataclasses.make_dataclass("EnvConfig", [*fields, ("compile", bool, MISSING)])
 
-    n_agents: int = 4
-    grid_size: list[int] = field(default_factory=lambda: [30, 30])
-    cell_size: float = 1.0
-    sensing_radius: float = 5.0
-    comm_range: float = 15.0
-    alpha: float = 0.1
-    beta: float = 1.0
-    zeta0: float = 0.01
-    max_steps: int = 500
-    collision_resolution: bool = True
-    collision_distance: float | None = None
-    init: str = "connected"
-    consensus: str = "neighbors"
-    h_A: float = 2.0
-    h_E: float = 10.0
-    h_T: int = 50
-    h_C: float = 0.5
-    h_D: float = 20.0
-    h_B: float = 1.0
-    h_S: float = 20.0
-    compile: bool = False
+
+EnvConfig = _env_schema()
 
 
 @dataclass
 class AlgoConfig:
     """IPPO and MAPPO differ only in what the critic sees."""
 
-    name: str = "ippo"
-    centralised_critic: bool = False
+    name: str = MISSING
+    centralised_critic: bool = MISSING
 
 
 @dataclass
 class ModelConfig:
-    name: str = "mlp"
-    num_cells: list[int] = field(default_factory=lambda: [256, 256])
-    activation: str = "relu"
-    share_params: bool = False
+    num_cells: list[int] = MISSING
+    activation: str = MISSING
+    share_params: bool = MISSING
 
 
 @dataclass
 class TrainConfig:
-    episodes: int = 500
-    num_envs: int = 10
-    lr: float = 1e-3
-    seed: int = 0
-    device: str = "cpu"
-    gamma: float = 0.99
-    lmbda: float = 0.95
-    clip_epsilon: float = 0.2
-    entropy_coef: float = 0.01
-    critic_coef: float = 1.0
-    epochs: int = 4
-    minibatch_size: int = 1000
-    max_grad_norm: float = 1.0
-    reward_scale: float = 0.01
-    value_norm: bool = True
-    checkpoint_every: int = 5
-    resume: str | None = None
-    threads: int | None = None
+    episodes: int = MISSING
+    num_envs: int = MISSING
+    lr: float = MISSING
+    seed: int = MISSING
+    gamma: float = MISSING
+    lmbda: float = MISSING
+    clip_epsilon: float = MISSING
+    entropy_coef: float = MISSING
+    critic_coef: float = MISSING
+    epochs: int = MISSING
+    minibatch_size: int = MISSING
+    max_grad_norm: float = MISSING
+    reward_scale: float = MISSING
+    value_norm: bool = MISSING
+    checkpoint_every: int = MISSING
+    resume: str | None = MISSING
 
 
 @dataclass
 class LoggerConfig:
-    backend: str = "tensorboard"
+    backend: str = MISSING
 
 
 @dataclass
 class EvalConfig:
-    episodes: int = 10
-    seed: int = 1000
-    sample: bool = False
-    collision_resolution: bool = False
-    gif: bool = True
+    episodes: int = MISSING
+    seed: int = MISSING
+    sample: bool = MISSING
+    collision_resolution: bool = MISSING
+    gif: bool = MISSING
 
 
 @dataclass
-class Config:
+class RunConfig:
+    """What every entry point takes: where tensors live and how many threads torch uses."""
+
+    device: str = "cpu"             # cpu | cuda | cuda:0 ...
+    threads: int | None = None      # torch intra-op threads; None: torch's default
+
+
+@dataclass
+class Config(RunConfig):
+    """``covrl-train``."""
+
     env: EnvConfig = MISSING
     algo: AlgoConfig = MISSING
     model: ModelConfig = MISSING
@@ -101,55 +106,53 @@ class Config:
 
 
 @dataclass
-class EvaluateConfig:
+class EvaluateConfig(RunConfig):
     """``covrl-evaluate checkpoint=<path>``: re-score a saved policy."""
 
     checkpoint: str = MISSING
     eval: EvalConfig = MISSING
-    output: str | None = None
+    output: str | None = MISSING
 
 
 @dataclass
 class RandomBaselineConfig:
     """Uniform actions from the baseline's own generator."""
 
-    name: str = "random"
-    seed: int = 0
+    name: str = MISSING
+    seed: int = MISSING
 
 
 @dataclass
 class LawnmowerBaselineConfig:
     """A fixed closed sweep of the agent's own strip of columns; no parameters."""
 
-    name: str = "lawnmower"
+    name: str = MISSING
 
 
 @dataclass
 class GreedyBaselineConfig:
     """Head for the largest awareness deficit, discounted by ``gamma ** distance``."""
 
-    name: str = "greedy"
-    gamma: float = 0.7
+    name: str = MISSING
+    gamma: float = MISSING
 
 
 @dataclass
-class BaselineRunConfig:
-    """``python -m covrl.baselines.run baseline=<name>``: score a non-learned controller."""
+class BaselineRunConfig(RunConfig):
+    """``covrl-baseline baseline=<name>``: score a non-learned controller."""
 
     baseline: Any = MISSING
     env: EnvConfig = MISSING
     eval: EvalConfig = MISSING
-    device: str = "cpu"
-    threads: int | None = None
 
 
-ALGOS = ("ippo", "mappo")
+ALGOS = {"ippo": False, "mappo": True}  # name -> centralised critic
 ACTIVATIONS = ("relu", "tanh")
 LOGGERS = ("tensorboard", "csv")
 
 
 def register() -> None:
-    """Register the schemas; the YAML files in ``conf/`` extend them by name."""
+    """Register the schemas; the YAML files in ``covrl/conf/`` extend them by name."""
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
@@ -160,6 +163,15 @@ def register() -> None:
     for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
                         ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):
         cs.store(group=group, name=f"{group}_schema", node=node)
+
+
+def compose_config(name: str = "config", overrides=(), return_hydra_config: bool = False
+                   ) -> DictConfig:
+    """Compose ``covrl/conf/<name>.yaml`` with ``overrides`` outside a Hydra app (tests,
+    benchmarks, notebooks)."""
+    register()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
 def env_kwargs(env_cfg) -> dict:
@@ -177,7 +189,11 @@ def _require(ok: bool, key: str, value, allowed: str) -> None:
 def validate(cfg) -> None:
     """Ranges the types cannot say; the env checks its own arguments when it is built."""
     t = cfg.train
-    _require(cfg.algo.name in ALGOS, "algo.name", cfg.algo.name, f"one of {ALGOS}")
+    _require(cfg.algo.name in ALGOS, "algo.name", cfg.algo.name, f"one of {tuple(ALGOS)}")
+    _require(cfg.algo.centralised_critic == ALGOS[cfg.algo.name], "algo.centralised_critic",
+             cfg.algo.centralised_critic,
+             f"{ALGOS[cfg.algo.name]} for algo.name={cfg.algo.name!r} (pick the algorithm "
+             f"with algo=ippo or algo=mappo)")
     _require(cfg.model.activation in ACTIVATIONS, "model.activation", cfg.model.activation,
              f"one of {ACTIVATIONS}")
     _require(len(cfg.model.num_cells) >= 1 and min(cfg.model.num_cells) >= 1,
@@ -187,6 +203,9 @@ def validate(cfg) -> None:
     _require(len(cfg.env.grid_size) == 2, "env.grid_size", list(cfg.env.grid_size), "[W, H]")
     for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every"):
         _require(t[key] >= 1, f"train.{key}", t[key], ">= 1")
+    _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
+             f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "
+             f"each env)")
     for key in ("lr", "max_grad_norm", "reward_scale"):
         _require(t[key] > 0, f"train.{key}", t[key], "> 0")
     for key in ("gamma", "lmbda"):
@@ -194,3 +213,4 @@ def validate(cfg) -> None:
     _require(t.clip_epsilon > 0, "train.clip_epsilon", t.clip_epsilon, "> 0")
     _require(t.entropy_coef >= 0, "train.entropy_coef", t.entropy_coef, ">= 0")
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
+    _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

@@ -21,14 +21,11 @@ from tqdm import tqdm
 from covrl import config as config_module
 from covrl.atomic import write_atomic, write_json_atomic
 from covrl.checkpoint import load_checkpoint
-from covrl.config import env_kwargs
+from covrl.config import CONF_DIR, env_kwargs
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import normalise
 from covrl.metrics import cluster_fractions, connectivity_score, table1_awareness
 from covrl.models import make_actor
-
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
-TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score")
+from covrl.runs import start, table1_row
 
 
 def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
@@ -38,11 +35,12 @@ def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
     return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device, **kwargs)
 
 
-def policy_from_checkpoint(checkpoint: dict):
-    """The saved actor, rebuilt from the saved config; returns ``(actor, run_cfg)``."""
+def policy_from_checkpoint(checkpoint: dict, device="cpu"):
+    """The saved actor, rebuilt from the saved config on ``device``; returns
+    ``(actor, run_cfg)``."""
     cfg = OmegaConf.create(checkpoint["config"])
-    probe = CoverageEnv(num_envs=1, **env_kwargs(cfg.env))
-    actor = make_actor(probe, cfg.model, cfg.train.device)
+    probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
+    actor = make_actor(probe, cfg.model, device)
     actor.load_state_dict(checkpoint["actor"])
     return actor.eval(), cfg
 
@@ -66,7 +64,7 @@ def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=
         for t in tqdm(range(steps), desc="evaluate", disable=not progress, leave=False):
             td = env.step(policy(td))
             nxt = td["next"]
-            z = nxt["agents", "observation"][..., 2:]
+            z = nxt["agents", "z"].flatten(2)
             trace["z_mean"].append(z.mean(-1))
             trace["n_clusters"].append(nxt["n_clusters"][:, 0])
             trace["lambda2"].append(nxt["lambda2"][:, 0])
@@ -77,10 +75,8 @@ def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=
                 z_first = z.clone()
             td = step_mdp(td)
     out = {k: torch.stack(v, 1).cpu() for k, v in trace.items()}
-    state = env.state
-    age = (state.step.view(-1, 1, 1, 1) - state.last_visit.long()).clamp_max(steps)
-    out.update(z_first=z_first.cpu(), z_final=normalise(state.awareness).flatten(2).cpu(),
-               revisit_age=age.flatten(2).float().cpu(),
+    out.update(z_first=z_first.cpu(), z_final=z.cpu(),
+               revisit_age=env.record_age().flatten(2).float().cpu(),
                frames=TensorDict({"next": torch.stack(frames, 1)}, batch_size=[1, steps]).cpu())
     return out
 
@@ -116,7 +112,7 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
     result["eval_seconds"] = time.perf_counter() - start
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        w, h = env.grid_size
+        w, h = env.params.grid_size
         maps = {"z_first": stats["z_first"].view(-1, env.n_agents, h, w).numpy(),
                 "z_final": stats["z_final"].view(-1, env.n_agents, h, w).numpy(),
                 "best_agent": np.array(result["per_episode"]["best_agent"])}
@@ -133,18 +129,15 @@ def save_npz(path: Path, arrays: dict) -> None:
         np.savez_compressed(f, **arrays)
 
 
-def table1_row(result: dict) -> str:
-    return "  ".join(f"{k}={result[k]:.4f}" for k in TABLE1)
-
-
 config_module.register()
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint))
+    start(cfg)
+    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint), cfg.device)
     out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
-    result = evaluate(policy, run_cfg.env, cfg.eval, run_cfg.train.device, out)
+    result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
     result["checkpoint"] = str(cfg.checkpoint)
     write_json_atomic(out / "evaluation.json", result)
     print(table1_row(result))

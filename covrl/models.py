@@ -62,11 +62,11 @@ def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
     )
 
 
-def make_loss(actor, critic, env, algo_cfg, train_cfg):
+def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
     """IPPOLoss / MAPPOLoss (the same clipped objective; named for what the critic sees),
     with per-agent advantage normalisation and multi-agent GAE."""
     loss_class = MAPPOLoss if algo_cfg.centralised_critic else IPPOLoss
-    value_norm = (PopArtValueNorm(shape=(env.n_agents, 1), device=train_cfg.device)
+    value_norm = (PopArtValueNorm(shape=(env.n_agents, 1), device=device)
                   if train_cfg.value_norm else None)
     loss = loss_class(
         actor,

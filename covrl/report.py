@@ -15,7 +15,10 @@ configuration (N, sigma, R) and method; writes into ``OUTDIR`` (default ``./repo
 - ``fig5_awareness_maps.png``: Z after the first and the last step, the paper's three
   configurations.
 - ``fig6_awareness_over_time.png``: mean Z over time, mean +- 1 std over episodes, N = 2, 4, 6.
-- ``gifs/``: one rollout of a trained team per configuration.
+- ``rollout_strip.png``: frames of one evaluation rollout of the better learned team at the
+  paper preset (N = 4, sigma = 5, R = 15), or at the first configuration that has one.
+- ``gifs/``, only with ``--gifs``: one rollout of a trained team per configuration. GIFs are
+  large, so they are not written by default, and ``docs/results/gifs/`` is ignored by git.
 A figure whose inputs are missing is skipped with a printed note.
 
 Confidence intervals: a covrl cell is ``mean +- h`` over the n = episodes x seeds evaluation
@@ -51,7 +54,8 @@ from covrl.atomic import write_atomic
 LEARNED = ("ippo", "mappo")
 BASELINES = ("random", "lawnmower", "greedy")  # display order; other names follow, sorted
 PAPER = "paper (PPO)"
-FIG4_CONFIG = (4, 5.0, 15.0)
+PRESET = (4, 5.0, 15.0)  # the paper preset: covrl-train with no overrides
+FIG4_CONFIG = PRESET
 FIG5_CONFIGS = ((4, 5.0, 15.0), (4, 7.0, 15.0), (6, 5.0, 15.0))
 FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
 STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
@@ -458,20 +462,26 @@ def thin_gif(src: Path, dst: Path, every: int) -> None:
     iio.imwrite(dst, frames, extension=".gif", plugin="pillow", duration=duration, loop=0)
 
 
+def best_rollout(methods: dict[str, list[Run]]) -> Run | None:
+    """The run with a ``rollout.gif`` of the learned method with the higher mean awareness
+    (its best seed)."""
+    learned = {m: rs for m, rs in methods.items() if m in LEARNED}
+    if not learned:
+        return None
+    method = max(method_order(learned), key=lambda m: pooled_mean(learned[m]))
+    runs = [r for r in learned[method] if (r.path / "rollout.gif").exists()]
+    return max(runs, key=lambda r: r.result["mean_awareness"]) if runs else None
+
+
 def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path,
               gif_every: int = 1) -> list[Path]:
-    """Per configuration, the rollout of the learned method with the higher mean awareness
-    (its best seed), thinned to every ``gif_every``-th frame."""
+    """Per configuration, :func:`best_rollout`'s GIF thinned to every ``gif_every``-th
+    frame, into ``out / gifs``."""
     written = []
     for config in sorted(groups):
-        learned = {m: rs for m, rs in groups[config].items() if m in LEARNED}
-        if not learned:
+        run = best_rollout(groups[config])
+        if run is None:
             continue
-        method = max(method_order(learned), key=lambda m: pooled_mean(learned[m]))
-        runs = [r for r in learned[method] if (r.path / "rollout.gif").exists()]
-        if not runs:
-            continue
-        run = max(runs, key=lambda r: r.result["mean_awareness"])
         target = out / "gifs" / gif_name(run)
         write_atomic(target, lambda tmp, src=run.path / "rollout.gif":
                      thin_gif(src, tmp, gif_every))
@@ -479,8 +489,32 @@ def copy_gifs(groups: dict[Config, dict[str, list[Run]]], out: Path,
     return written
 
 
-def write_report(dirs: Iterable[Path], out: Path, log=print, gif_every: int = 1) -> list[Path]:
-    """Every output of the report into ``out``; returns the paths written."""
+def gif_strip(src: Path, dst: Path, n_frames: int = 5) -> None:
+    """``n_frames`` evenly spaced frames of a GIF, first and last included, side by side in
+    one PNG: a rollout that fits in a committed report."""
+    import imageio.v3 as iio
+
+    frames = iio.imread(src, index=None)
+    pick = np.linspace(0, len(frames) - 1, min(n_frames, len(frames))).round().astype(int)
+    iio.imwrite(dst, np.concatenate([frames[i][..., :3] for i in pick], axis=1),
+                extension=".png")
+
+
+def write_strip(groups: dict[Config, dict[str, list[Run]]], out: Path) -> list[Path]:
+    """``rollout_strip.png`` of the paper preset's best rollout (else the first config's)."""
+    for config in sorted(groups, key=lambda c: (c != PRESET, c)):
+        run = best_rollout(groups[config])
+        if run is not None:
+            target = out / "rollout_strip.png"
+            write_atomic(target, lambda tmp, src=run.path / "rollout.gif": gif_strip(src, tmp))
+            return [target]
+    return []
+
+
+def write_report(dirs: Iterable[Path], out: Path, log=print, gifs: bool = False,
+                 gif_every: int = 1) -> list[Path]:
+    """Every output of the report into ``out`` (GIFs only with ``gifs``); returns the paths
+    written."""
     runs = find_runs(dirs)
     if not runs:
         raise SystemExit("covrl-report: no results.json under " + ", ".join(map(str, dirs)))
@@ -501,7 +535,9 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, gif_every: int = 1)
             continue
         save_figure(fig, out / name)
         written.append(out / name)
-    written += copy_gifs(groups, out, gif_every)
+    written += write_strip(groups, out)
+    if gifs:
+        written += copy_gifs(groups, out, gif_every)
     log(f"{len(runs)} runs in {len(groups)} configurations")
     for path in written:
         log(f"wrote {path}")
@@ -517,12 +553,15 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="folders searched recursively for results.json")
     parser.add_argument("--out", type=Path, default=Path("report"),
                         help="output folder (default: ./report)")
+    parser.add_argument("--gifs", action="store_true",
+                        help="also copy one rollout GIF per configuration into OUTDIR/gifs/ "
+                             "(large: docs/results/gifs/ is ignored by git)")
     parser.add_argument("--gif-every", type=int, default=1, metavar="K",
-                        help="keep every K-th frame of the copied GIFs (default: 1, all)")
+                        help="with --gifs, keep every K-th frame (default: 1, all)")
     args = parser.parse_args(argv)
     if args.gif_every < 1:
         parser.error(f"--gif-every={args.gif_every} is not allowed: it must be >= 1")
-    write_report(args.dirs, args.out, gif_every=args.gif_every)
+    write_report(args.dirs, args.out, gifs=args.gifs, gif_every=args.gif_every)
 
 
 if __name__ == "__main__":

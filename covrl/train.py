@@ -7,59 +7,58 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
-import json
 import signal
-import subprocess
 import time
 from pathlib import Path
 
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
-from torchrl.envs import Compose, RewardScaling, RewardSum, TransformedEnv
+from torchrl.envs import Compose, ExcludeTransform, RewardScaling, RewardSum, TransformedEnv
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
 from covrl import config as config_module
-from covrl.atomic import write_json_atomic
-from covrl.checkpoint import load_checkpoint, restore_rng_states, rng_states, save_checkpoint
-from covrl.config import env_kwargs, validate
+from covrl.checkpoint import TrainingCheckpoint
+from covrl.config import CONF_DIR, env_kwargs, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import REWARD_TERMS
-from covrl.evaluate import evaluate, table1_row
+from covrl.evaluate import evaluate
 from covrl.metrics import connectivity_score
 from covrl.models import make_actor, make_critic, make_loss
+from covrl.runs import run_once, start
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 
 
 def make_train_env(cfg) -> TransformedEnv:
     """The training env: raw episode reward summed for the logs, then scaled for learning."""
-    base = CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed,
-                       device=cfg.train.device, **env_kwargs(cfg.env))
+    base = CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
+                       **env_kwargs(cfg.env))
     reward = ("agents", "reward")
     return TransformedEnv(base, Compose(
+        ExcludeTransform(("agents", "awareness")),  # the raw zeta: the learner reads Z
         RewardSum(in_keys=[reward], out_keys=[("agents", "episode_reward")]),
         RewardScaling(loc=0.0, scale=cfg.train.reward_scale, in_keys=[reward]),
     ))
 
 
-def episode_metrics(data: TensorDictBase, n_agents: int) -> dict[str, float]:
+def episode_metrics(data: TensorDictBase) -> dict[str, float]:
     """What one iteration's episodes did: ``data`` is ``[num_envs, max_steps]``."""
     nxt = data["next"]
+    n_agents = nxt["agents"].shape[-1]
     reward = nxt["agents", "episode_reward"][:, -1, :, 0].mean(0)  # [N], raw scale
     metrics = {f"episode_reward/agent_{i}": float(r) for i, r in enumerate(reward)}
     metrics["episode_reward/mean"] = float(reward.mean())
     for term in REWARD_TERMS:
         per_episode = nxt["agents", "info", term].sum(1).mean()
         metrics[f"reward_terms/{term}"] = float(per_episode)
-    metrics["awareness/mean_Z"] = float(nxt["agents", "observation"][..., 2:].mean())
+    metrics["awareness/mean_Z"] = float(nxt["agents", "z"].mean())
     metrics["connectivity/fraction_connected"] = float(nxt["connected"].float().mean())
     metrics["connectivity/xi"] = float(connectivity_score(nxt["n_clusters"][..., 0], n_agents)
                                        .mean())
@@ -67,10 +66,10 @@ def episode_metrics(data: TensorDictBase, n_agents: int) -> dict[str, float]:
     return metrics
 
 
-def make_buffer(frames_per_batch: int, train_cfg) -> TensorDictReplayBuffer:
+def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuffer:
     """One iteration's frames, sampled in minibatches without replacement."""
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(frames_per_batch, device=train_cfg.device),
+        storage=LazyTensorStorage(frames_per_batch, device=device),
         sampler=SamplerWithoutReplacement(),
         batch_size=min(train_cfg.minibatch_size, frames_per_batch),
     )
@@ -103,64 +102,53 @@ def make_logger(cfg, run_dir: Path):
     return TensorboardLogger(exp_name="train", log_dir=str(run_dir / "tb"))
 
 
-def git_revision() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, frames: int,
+                  seconds: tuple[float, float]) -> None:
+    """Scalars of one iteration to the logger, a summary to the progress bar."""
+    collect, update = seconds
+    metrics = episode_metrics(data)
+    metrics.update({f"loss/{key}": float(value) for key, value in losses.items()})
+    metrics.update({"time/collect_seconds": collect, "time/update_seconds": update,
+                    "time/fps": data.numel() / (collect + update)})
+    for key, value in metrics.items():
+        logger.log_scalar(key, value, step=frames)
+    bar.update(data.numel())
+    bar.set_postfix(fps=f"{metrics['time/fps']:.0f}",
+                    reward=f"{metrics['episode_reward/mean']:.0f}",
+                    Z=f"{metrics['awareness/mean_Z']:.3f}",
+                    conn=f"{metrics['connectivity/fraction_connected']:.2f}")
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload.
 
-    A run dir that already holds ``results.json`` is done: it is returned, not retrained
-    (so a re-run sweep skips finished runs); one that holds a checkpoint is resumed.
+    A run dir that already holds ``results.json`` is done (:func:`covrl.runs.run_once`);
+    one that holds a checkpoint is resumed.
     """
     validate(cfg)
-    done = run_dir / "results.json"
-    if done.exists():
-        print(f"{done} exists: skipping this run")
-        return json.loads(done.read_text())
-    run_dir.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    if cfg.train.threads:
-        torch.set_num_threads(cfg.train.threads)
-    device = cfg.train.device
-    torch.manual_seed(cfg.train.seed)
+    return run_once(cfg, run_dir, cfg.algo.name, lambda: train_and_evaluate(cfg, Path(run_dir)))
 
+
+def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
+    """The PPO loop of TorchRL's multi-agent recipe, then the Table I evaluation."""
+    device = cfg.device
+    torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, device)
     critic = make_critic(env, cfg.model, cfg.algo, device)
-    loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train)
+    loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
+    checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env.base_env,
+                                    actor, loss_module, optim)
+    iteration, frames = checkpoint.restore(cfg.train.resume)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = cfg.train.episodes * cfg.env.max_steps
-    iteration, frames = 0, 0
-    checkpoint_path = run_dir / "checkpoints" / "last.pt"
-    resume = cfg.train.resume or (str(checkpoint_path) if checkpoint_path.exists() else None)
-    if resume:
-        saved = load_checkpoint(resume)
-        loss_module.load_state_dict(saved["loss_module"])
-        optim.load_state_dict(saved["optimizer"])
-        iteration, frames = saved["iteration"], saved["frames"]
-        restore_rng_states(saved["rng"])
-        env.base_env._generator.set_state(saved["env_rng"])
-
-    def checkpoint() -> None:
-        save_checkpoint(checkpoint_path, actor=actor.state_dict(),
-                        loss_module=loss_module.state_dict(), optimizer=optim.state_dict(),
-                        iteration=iteration, frames=frames, rng=rng_states(),
-                        env_rng=env.base_env._generator.get_state(),
-                        config=OmegaConf.to_container(cfg, resolve=True))
-
     collector = Collector(env, actor, frames_per_batch=frames_per_batch,
                           total_frames=max(total_frames - frames, frames_per_batch),
                           device=device, storing_device=device,
                           auto_register_policy_transforms=False)
-    buffer = make_buffer(frames_per_batch, cfg.train)
+    buffer = make_buffer(frames_per_batch, cfg.train, device)
     logger = make_logger(cfg, run_dir)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # schedulers preempt with TERM
@@ -172,44 +160,24 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
             collector.update_policy_weights_()
             iteration += 1
             frames += data.numel()
-
-            metrics = episode_metrics(data, env.base_env.n_agents)
-            for key, value in losses.items():
-                metrics[f"loss/{key}"] = float(value)
-            now = time.perf_counter()
-            metrics["time/collect_seconds"] = collected - tick
-            metrics["time/update_seconds"] = now - collected
-            metrics["time/fps"] = data.numel() / (now - tick)
-            for key, value in metrics.items():
-                logger.log_scalar(key, value, step=frames)
-            bar.update(data.numel())
-            bar.set_postfix(fps=f"{metrics['time/fps']:.0f}",
-                            reward=f"{metrics['episode_reward/mean']:.0f}",
-                            Z=f"{metrics['awareness/mean_Z']:.3f}",
-                            conn=f"{metrics['connectivity/fraction_connected']:.2f}")
+            log_iteration(logger, bar, data, losses, frames,
+                          (collected - tick, time.perf_counter() - collected))
             if iteration % cfg.train.checkpoint_every == 0:
-                checkpoint()
+                checkpoint.save(iteration, frames)
             tick = time.perf_counter()
     except KeyboardInterrupt:
-        checkpoint()
+        checkpoint.save(iteration, frames)
         bar.close()
-        print(f"\ninterrupted: checkpoint at {checkpoint_path} (iteration {iteration}); "
-              f"resume with train.resume={checkpoint_path}")
+        print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
+              f"resume with train.resume={checkpoint.path}")
         raise
     finally:
         collector.shutdown()
-    checkpoint()
+    checkpoint.save(iteration, frames)
     bar.close()
 
     result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
-    result.update(method=cfg.algo.name, config=OmegaConf.to_container(cfg, resolve=True),
-                  git_revision=git_revision(),
-                  wall_seconds=time.perf_counter() - started, frames=frames,
-                  iterations=iteration)
-    write_json_atomic(run_dir / "results.json", result)
-    print(f"{cfg.algo.name} N={cfg.env.n_agents} sigma={cfg.env.sensing_radius} "
-          f"R={cfg.env.comm_range}: {table1_row(result)}")
-    return result
+    return {**result, "frames": frames, "iterations": iteration}
 
 
 config_module.register()
@@ -217,6 +185,7 @@ config_module.register()
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
+    start(cfg)
     train(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 

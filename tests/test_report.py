@@ -160,25 +160,44 @@ def test_reward_curves_from_tensorboard_and_from_csv_logs(tmp_path):
         assert values.tolist() == ([-3.0, 5.0] if run.path.name == "tb" else [-1.0, 7.0])
 
 
-def test_figures_and_gifs_are_written_when_their_inputs_exist(sweep):
-    for name in ("ippo_s0", "ippo_s1"):
+def write_gif(path, shade: int, n_frames: int = 6) -> None:
+    """A GIF of ``n_frames`` 4 x 5 frames; frame t is grey level ``shade + 20 t``."""
+    import imageio.v3 as iio
+
+    frames = np.stack([np.full((4, 5, 3), shade + 20 * t, dtype=np.uint8)
+                       for t in range(n_frames)])
+    iio.imwrite(path, frames, extension=".gif", plugin="pillow", duration=100, loop=0)
+
+
+@pytest.mark.parametrize("gifs", [False, True])
+def test_figures_strip_and_gifs_are_written_when_their_inputs_exist(sweep, gifs):
+    import imageio.v3 as iio
+
+    for name, shade in (("ippo_s0", 0), ("ippo_s1", 100)):
         logs = sweep / name / "logs" / "train" / "scalars" / "episode_reward"
         logs.mkdir(parents=True)
         (logs / "mean.csv").write_text("12,-1.0\n24,7.0\n")
         add_maps(sweep / name)
-        (sweep / name / "rollout.gif").write_bytes(b"GIF89a" + name.encode())
+        write_gif(sweep / name / "rollout.gif", shade)
     six = make_run(sweep, "ippo_N6", "ippo", config=(6, 5.0, 15.0))
     add_maps(six, n_agents=6)
     notes = []
-    written = report.write_report([sweep], sweep.parent / "out", log=notes.append)
+    written = report.write_report([sweep], sweep.parent / "out", log=notes.append, gifs=gifs)
     out = sweep.parent / "out"
     for name in ("fig4_reward.png", "fig5_awareness_maps.png", "fig6_awareness_over_time.png"):
         assert out / name in written
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
         assert (out / name).stat().st_size > 10_000
-    # IPPO has the higher mean awareness at (4, 5, 15); of its seeds, seed 1 is the better.
+    # IPPO has the higher mean awareness at (4, 5, 15); of its seeds, seed 1 is the better:
+    # the strip shows 5 of its 6 frames (0, 1, 2, 4, 5 of linspace(0, 5, 5) rounded) in a row.
+    strip = iio.imread(out / "rollout_strip.png")
+    assert strip.shape[:2] == (4, 25)
+    assert [int(strip[0, 5 * i, 0]) for i in range(5)] == pytest.approx(
+        [100, 120, 140, 180, 200], abs=8)
     gif = out / "gifs" / "ippo_N4_sigma5_R15_seed1.gif"
-    assert gif.read_bytes() == b"GIF89aippo_s1"
+    assert gif.exists() == gifs and (gif in written) == gifs
+    if gifs:
+        assert gif.read_bytes() == (sweep / "ippo_s1" / "rollout.gif").read_bytes()
     assert not any("skipped" in note for note in notes)
     assert not list(out.rglob("*.tmp"))
 

@@ -1,46 +1,34 @@
 """Config composition, tiny IPPO/MAPPO runs, checkpoints, resume and re-evaluation."""
 
+import dataclasses
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from covrl.checkpoint import load_checkpoint
-from covrl.config import register, validate
+from covrl.config import validate
+from covrl.envs import CoverageEnv
+from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
 from covrl.train import train
 
-CONF = str(Path(__file__).resolve().parent.parent / "conf")
-TINY = ["env.grid_size=[6,5]", "env.max_steps=12", "env.sensing_radius=1.5",
-        "env.comm_range=3", "env.n_agents=3", "train.episodes=8", "train.num_envs=4",
-        "train.minibatch_size=24", "train.epochs=2", "model.num_cells=[16,16]",
-        "eval.episodes=2", "eval.gif=false", "train.checkpoint_every=1"]
 
-register()
-
-
-def cfg_of(*overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
-
-
-def test_default_config_is_the_paper_preset():
+def test_default_config_is_the_paper_preset(cfg_of):
     cfg = cfg_of()
     assert (cfg.env.n_agents, cfg.env.sensing_radius, cfg.env.comm_range) == (4, 5.0, 15.0)
     assert list(cfg.env.grid_size) == [30, 30] and cfg.env.max_steps == 500
     assert cfg.algo.name == "ippo" and not cfg.algo.centralised_critic
     assert list(cfg.model.num_cells) == [256, 256] and cfg.model.activation == "relu"
     assert cfg.train.episodes == 500 and cfg.train.lr == 0.001
-    assert cfg.logger.backend == "tensorboard"
+    assert cfg.logger.backend == "tensorboard" and cfg.device == "cpu" and cfg.threads is None
     assert cfg.eval.episodes == 10 and not cfg.eval.collision_resolution
 
 
@@ -55,19 +43,20 @@ def test_default_config_is_the_paper_preset():
     ("train.num_envs=2", "train.num_envs", 2),
     ("train.lr=0.0003", "train.lr", 0.0003),
     ("train.seed=7", "train.seed", 7),
-    ("train.device=cuda", "train.device", "cuda"),
+    ("device=cuda", "device", "cuda"),
+    ("threads=1", "threads", 1),
     ("logger=csv", "logger.backend", "csv"),
     ("model.share_params=true", "model.share_params", True),
     ("eval.sample=true", "eval.sample", True),
 ])
-def test_override_names(override, key, value):
+def test_override_names(override, key, value, cfg_of):
     got = OmegaConf.select(cfg_of(override), key)
     assert (list(got) if OmegaConf.is_list(got) else got) == value
 
 
 @pytest.mark.parametrize("override", ["env.sensing_radus=3", "train.lr=fast",
                                       "train.episodes=1.5", "algo=sac", "model.share=true"])
-def test_typos_and_wrong_types_fail_at_composition(override):
+def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     with pytest.raises(ConfigCompositionException):
         cfg_of(override)
 
@@ -78,26 +67,51 @@ def test_typos_and_wrong_types_fail_at_composition(override):
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
 ])
-def test_bad_values_fail_with_the_key_named(override, key):
+def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         validate(cfg_of(override))
 
 
-def test_bad_env_values_fail_before_training(tmp_path):
+def test_library_defaults_are_the_paper_yaml(cfg_of):
+    """One list of env parameters: CoverageParams' defaults (what CoverageEnv() builds) are the
+    values of covrl/conf/env/paper.yaml, field for field."""
+    env_cfg = cfg_of().env
+    library = CoverageEnv().params
+    fields = [f.name for f in dataclasses.fields(CoverageParams) if f.init]
+    assert sorted(k for k in env_cfg if k != "compile") == sorted(fields)
+    for name in fields:
+        value = env_cfg[name]
+        assert (tuple(value) if name == "grid_size" else value) == getattr(library, name), name
+    assert env_cfg.compile is False
+
+
+def test_episodes_must_be_a_multiple_of_num_envs(tiny_cfg):
+    with pytest.raises(ValueError, match=r"train\.episodes=15.*train\.num_envs=10"):
+        validate(tiny_cfg("train.episodes=15", "train.num_envs=10"))
+
+
+@pytest.mark.parametrize("overrides", [["algo=ippo", "algo.centralised_critic=true"],
+                                       ["algo=mappo", "algo.centralised_critic=false"]])
+def test_an_algo_name_that_contradicts_its_critic_is_refused(overrides, tiny_cfg):
+    with pytest.raises(ValueError, match=r"algo\.centralised_critic"):
+        validate(tiny_cfg(*overrides))
+
+
+def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
     with pytest.raises(ValueError, match="comm_range"):
-        train(cfg_of(*TINY, "env.comm_range=-2"), tmp_path)
+        train(tiny_cfg("env.comm_range=-2"), tmp_path)
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
-def test_tiny_training_run(algo, tmp_path):
-    cfg = cfg_of(*TINY, f"algo={algo}")
+def test_tiny_training_run(algo, tmp_path, tiny_cfg):
+    cfg = tiny_cfg(f"algo={algo}")
     torch.manual_seed(cfg.train.seed)
     result = train(cfg, tmp_path)
     assert result["frames"] == 8 * 12 and result["iterations"] == 2
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert saved["frames"] == 96 and saved["config"]["algo"]["name"] == algo
     # parameters moved away from their seeded initialisation
-    fresh = cfg_of(*TINY, f"algo={algo}", "train.episodes=1")
+    fresh = tiny_cfg(f"algo={algo}", "train.episodes=1")
     torch.manual_seed(fresh.train.seed)
     from covrl.models import make_actor
     from covrl.train import make_train_env
@@ -106,7 +120,7 @@ def test_tiny_training_run(algo, tmp_path):
     assert any(changed)
     critic_inputs = [v.shape[-1] for k, v in saved["loss_module"].items()
                      if "critic_network_params" in k and k.endswith("0.weight")]
-    obs = 2 + 6 * 5
+    obs = 2 + 6 * 6
     assert critic_inputs and critic_inputs[0] == (3 * obs if algo == "mappo" else obs)
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))
     on_disk = json.loads((tmp_path / "results.json").read_text())
@@ -118,8 +132,8 @@ def test_tiny_training_run(algo, tmp_path):
     assert len(on_disk["per_episode"]["mean_awareness"]) == 2
 
 
-def test_losses_are_finite_in_the_csv_log(tmp_path):
-    train(cfg_of(*TINY, "logger=csv"), tmp_path)
+def test_losses_are_finite_in_the_csv_log(tmp_path, tiny_cfg):
+    train(tiny_cfg("logger=csv"), tmp_path)
     scalars = tmp_path / "logs" / "train" / "scalars"
     for name in ("loss_objective", "loss_critic", "loss_entropy", "entropy"):
         rows = (scalars / "loss" / f"{name}.csv").read_text().split()
@@ -129,17 +143,17 @@ def test_losses_are_finite_in_the_csv_log(tmp_path):
     assert (scalars / "connectivity" / "xi.csv").exists()
 
 
-def test_resume_continues_the_frame_count(tmp_path):
-    first = train(cfg_of(*TINY, "train.episodes=4"), tmp_path / "a")
+def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):
+    first = train(tiny_cfg("train.episodes=4"), tmp_path / "a")
     assert first["frames"] == 48
     ckpt = tmp_path / "a" / "checkpoints" / "last.pt"
-    resumed = train(cfg_of(*TINY, "train.episodes=12", f"train.resume={ckpt}"), tmp_path / "b")
+    resumed = train(tiny_cfg("train.episodes=12", f"train.resume={ckpt}"), tmp_path / "b")
     assert resumed["frames"] == 144 and resumed["iterations"] == 3
 
 
-def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path):
+def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, tiny_overrides):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "covrl.train", *TINY, "train.episodes=400",
+    cmd = [sys.executable, "-m", "covrl.train", *tiny_overrides(), "train.episodes=400",
            "train.checkpoint_every=2", "logger=csv", f"hydra.run.dir={run}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run / "checkpoints" / "last.pt"
@@ -153,13 +167,13 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path):
     logged = (run / "logs" / "train" / "scalars" / "time" / "fps.csv").read_text().split()
     assert len(logged) - saved["iteration"] <= 2  # at most checkpoint_every iterations lost
     assert not list(run.glob("checkpoints/.*.tmp"))
-    short = [*TINY, "train.episodes=" + str(4 * (saved["iteration"] + 1)), "logger=csv"]
-    result = train(cfg_of(*short), run)  # picks up run/checkpoints/last.pt by itself
+    short = ["train.episodes=" + str(4 * (saved["iteration"] + 1)), "logger=csv"]
+    result = train(tiny_cfg(*short), run)  # picks up run/checkpoints/last.pt by itself
     assert result["iterations"] == saved["iteration"] + 1
 
 
-def test_evaluate_a_checkpoint_without_retraining(tmp_path):
-    train(cfg_of(*TINY), tmp_path)
+def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
+    train(tiny_cfg(), tmp_path)
     policy, run_cfg = policy_from_checkpoint(load_checkpoint(tmp_path / "checkpoints/last.pt"))
     again = evaluate(policy, run_cfg.env, run_cfg.eval, progress=False)
     original = json.loads((tmp_path / "results.json").read_text())
@@ -168,7 +182,8 @@ def test_evaluate_a_checkpoint_without_retraining(tmp_path):
     out = tmp_path / "re"
     subprocess.run([sys.executable, "-m", "covrl.evaluate",
                     f"checkpoint={tmp_path / 'checkpoints/last.pt'}", f"output={out}",
-                    "eval.gif=false", "eval.episodes=2", f"hydra.run.dir={tmp_path / 'hydra'}"],
+                    "eval.gif=false", "eval.episodes=2", "device=cpu", "threads=1",
+                    f"hydra.run.dir={tmp_path / 'hydra'}"],
                    check=True,
                    capture_output=True)
     written = json.loads((out / "evaluation.json").read_text())

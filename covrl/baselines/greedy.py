@@ -35,7 +35,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import comm_graph, move, reachability
+from covrl.envs.dynamics import comm_graph, graph, move
 
 HOLD = 4
 
@@ -43,12 +43,11 @@ HOLD = 4
 def connected(position: torch.Tensor, comm_d2: int) -> torch.Tensor:
     """Whether each graph is connected: ``[..., N, 2]`` -> ``[...]``."""
     lead, (n, _) = position.shape[:-2], position.shape[-2:]
-    reach = reachability(comm_graph(position.reshape(-1, n, 2), comm_d2))
-    return reach.flatten(1).all(-1).view(lead)
+    return graph(position.reshape(-1, n, 2), comm_d2).connected.view(lead)
 
 
 class GreedyBaseline(TensorDictModuleBase):
-    """Reads ``("agents", "observation") [B, N, 2 + W*H]`` (own Z map) and ``("agents",
+    """Reads ``("agents", "z") [B, N, H, W]`` (own Z map) and ``("agents",
     "position") [B, N, 2]`` of every agent; writes ``("agents", "action") [B, N]`` int64.
 
     ``gamma`` in (0, 1]: the discount per cell of distance (1: only the deficit counts;
@@ -59,9 +58,9 @@ class GreedyBaseline(TensorDictModuleBase):
         super().__init__()
         if not 0 < gamma <= 1:
             raise ValueError(f"gamma={gamma!r} is not allowed: gamma must be in (0, 1]")
-        self.in_keys = [("agents", "observation"), ("agents", "position")]
+        self.in_keys = [("agents", "z"), ("agents", "position")]
         self.out_keys = [("agents", "action")]
-        self.width, self.height = env.grid_size
+        self.width, self.height = env.params.grid_size
         self.comm_d2 = env.params.comm_d2
         self.gamma = float(gamma)
         cells = torch.arange(self.width * self.height, device=env.device)
@@ -77,7 +76,7 @@ class GreedyBaseline(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
-        z = td.get(("agents", "observation"))[..., 2:]
+        z = td.get(("agents", "z")).flatten(2)
         b, n, _ = position.shape
         gap = self.targets(position, z) - position  # [B, N, 2]
 

@@ -67,10 +67,10 @@ class LawnmowerBaseline(TensorDictModuleBase):
         super().__init__()
         self.in_keys = [("agents", "position")]
         self.out_keys = [("agents", "action")]
-        width, height = env.grid_size
+        width, height = env.params.grid_size
         x0, x1 = strips(env.n_agents, width, height)
         if ((x1 - x0) * height % 2 == 1).any():
-            raise ValueError(f"grid_size={env.grid_size} with n_agents={env.n_agents}: the "
+            raise ValueError(f"grid_size={env.params.grid_size} with n_agents={env.n_agents}: the "
                              f"lawnmower needs a strip with an even number of cells (a closed "
                              f"tour); an odd x odd grid for one agent has none")
         self.height = height

@@ -4,13 +4,13 @@ Everything is batch first: ``B`` environments, ``N`` agents, maps ``[H, W]`` (ro
 column ``x``), ``M = H * W`` cells. Positions are integer cells ``(x, y)``. Distances are
 compared as squared numbers of cells against a precomputed integer threshold (see
 :func:`max_sq_cells`), which is exact and avoids any float rounding at the disk's edge.
-``docs/model.md`` explains every choice; ``../shared/spec/dynamics.md`` is the contract.
+``docs/model.md`` states the contract this module implements and explains every choice.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -18,7 +18,6 @@ import torch
 
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
-ACTION_NAMES = ("north", "south", "east", "west", "hold")  # the order of eq. (6)
 REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision")
 
 
@@ -32,30 +31,83 @@ def max_sq_cells(radius: float, cell_size: float) -> int:
     return d2
 
 
+INITS = ("connected", "uniform")
+CONSENSUS = ("neighbors", "component")
+
+
+def _require(ok: bool, name: str, value, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"{name}={value!r} is not allowed: {name} must be {allowed}")
+
+
 @dataclass(frozen=True)
 class CoverageParams:
-    """Static parameters of one model instance (hashable, so ``torch.compile`` treats them
-    as constants). Radii are stored as squared cell counts, see :func:`max_sq_cells`."""
+    """The model's parameters, in the paper's units, and the cell counts derived from them.
 
-    n_agents: int
-    width: int
-    height: int
-    sense_d2: int
-    comm_d2: int
-    collision_d2: int
-    alpha: float
-    beta: float
-    zeta0: float
-    max_steps: int
-    collision_resolution: bool
-    consensus: str
-    h_A: float
-    h_E: float
-    h_T: int
-    h_C: float
-    h_D: float
-    h_B: float
-    h_S: float
+    This is the one list of the model's parameters; its defaults are the paper preset, and
+    ``covrl/conf/env/paper.yaml`` gives the command line the same values (a test holds the two
+    equal). Construction validates every value (``ValueError`` naming the parameter, its value
+    and the allowed range) and derives ``width``, ``height`` and the radii as squared cell
+    counts (see :func:`max_sq_cells`). Frozen and hashable, so ``torch.compile`` treats it as
+    a constant. ``docs/model.md`` explains each parameter.
+    """
+
+    n_agents: int = 4                          # N
+    grid_size: tuple[int, int] = (30, 30)      # (W, H) cells
+    cell_size: float = 1.0                     # mu, metres
+    sensing_radius: float = 5.0                # sigma, metres (2)
+    comm_range: float = 15.0                   # R, metres (section II-A)
+    alpha: float = 0.1                         # decay (1)
+    beta: float = 1.0                          # sensing strength (2)
+    zeta0: float = 0.01                        # initial awareness (1)
+    max_steps: int = 500                       # episode length
+    collision_resolution: bool = True          # the NE/SW pass of section III-B-1
+    collision_distance: float | None = None    # d_c of (8e), metres; None: cell_size
+    init: str = "connected"                    # initial positions: INITS
+    consensus: str = "neighbors"               # who shares in (1), (4): CONSENSUS
+    h_A: float = 2.0                           # (8a)
+    h_E: float = 10.0                          # (8b)
+    h_T: int = 50                              # (8b), steps
+    h_C: float = 0.5                           # (8c), reward
+    h_D: float = 20.0                          # (8c), penalty magnitude
+    h_B: float = 1.0                           # (8d), penalty magnitude
+    h_S: float = 20.0                          # (8e), penalty magnitude
+    width: int = field(init=False)
+    height: int = field(init=False)
+    sense_d2: int = field(init=False)
+    comm_d2: int = field(init=False)
+    collision_d2: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        _require(len(self.grid_size) == 2 and min(self.grid_size) >= 2, "grid_size",
+                 self.grid_size, "(W, H) with W, H >= 2")
+        w, h = self.grid_size
+        # sense computes cell coordinates in float32, exact below 2**22 cells
+        _require(w * h < 2**22, "grid_size", self.grid_size, "(W, H) with W * H < 4194304 cells")
+        _require(1 <= self.n_agents <= w * h, "n_agents", self.n_agents,
+                 f"between 1 and the number of cells ({w * h})")
+        for name in ("cell_size", "sensing_radius", "beta", "zeta0", "max_steps"):
+            _require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
+        _require(0 < self.alpha < 1, "alpha", self.alpha, "in the open interval (0, 1)")
+        _require(self.init in INITS, "init", self.init, f"one of {INITS}")
+        _require(self.consensus in CONSENSUS, "consensus", self.consensus, f"one of {CONSENSUS}")
+        _require(self.n_agents == 1 or self.init != "connected"
+                 or self.comm_range >= self.cell_size, "comm_range", self.comm_range,
+                 f">= cell_size ({self.cell_size}) for init='connected' with {self.n_agents} "
+                 f"agents (no two distinct cells are closer than one cell)")
+        collision_distance = (self.cell_size if self.collision_distance is None
+                              else self.collision_distance)
+        _require(collision_distance >= 0, "collision_distance", self.collision_distance, ">= 0")
+        for name in ("h_A", "h_E", "h_T", "h_C", "h_D", "h_B", "h_S"):
+            _require(getattr(self, name) >= 0, name, getattr(self, name),
+                     ">= 0 (the sign of each term is in eq. 8)")
+        derived = dict(grid_size=(int(w), int(h)), width=int(w), height=int(h),
+                       sense_d2=max_sq_cells(self.sensing_radius, self.cell_size),
+                       comm_d2=max_sq_cells(self.comm_range, self.cell_size),
+                       collision_d2=max_sq_cells(collision_distance, self.cell_size))
+        for name, value in derived.items():
+            object.__setattr__(self, name, value)
 
 
 class CoverageState(NamedTuple):
@@ -136,6 +188,25 @@ def n_clusters(reach: torch.Tensor) -> torch.Tensor:
     n = reach.shape[-1]
     lower = torch.ones(n, n, dtype=torch.bool, device=reach.device).tril(-1)
     return (~(reach & lower).any(-1)).sum(-1)
+
+
+class Graph(NamedTuple):
+    """The communication graph of section II-A on one set of positions.
+
+    adjacency: [B, N, N] bool, A without the diagonal; reach: [B, N, N] bool, the transitive
+    closure of A + I; connected: [B] bool, one component (decided exactly, not from lambda_2).
+    """
+
+    adjacency: torch.Tensor
+    reach: torch.Tensor
+    connected: torch.Tensor
+
+
+def graph(position: torch.Tensor, comm_d2: int) -> Graph:
+    """Adjacency, reachability and connectedness of positions ``[B, N, 2]``."""
+    adjacency = comm_graph(position, comm_d2)
+    reach = reachability(adjacency)
+    return Graph(adjacency, reach, reach.flatten(1).all(-1))
 
 
 def fiedler(adjacency: torch.Tensor, connected: torch.Tensor) -> torch.Tensor:
@@ -262,10 +333,37 @@ def reward_terms(p: CoverageParams, z_sum, z_sum_before, explore, connected, out
     }
 
 
-def observe(position: torch.Tensor, z: torch.Tensor, width: int, height: int):
-    """Section III-B-2: own normalised position then own Z map. ``[B, N, 2 + M]``."""
-    scale = torch.tensor((width - 1, height - 1), device=position.device, dtype=z.dtype)
-    return torch.cat((position.to(z.dtype) / scale, z.flatten(2)), dim=-1)
+def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height: int):
+    """Section III-B-2: own normalised position then own Z map of (7), ``[B, N, 2 + M]``;
+    returns it and ``z [B, N, H, W]``, a view into it, so Z is written once."""
+    scale = torch.tensor((width - 1, height - 1), device=position.device,
+                         dtype=awareness.dtype)
+    observation = torch.cat((position.to(awareness.dtype) / scale,
+                             normalise(awareness).flatten(2)), dim=-1)
+    return observation, observation[..., 2:].unflatten(-1, (height, width))
+
+
+def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
+    """What the env reports about a state, after a step or a reset: ``observation
+    [B, N, 2+M]``, ``z [B, N, H, W]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``,
+    ``truncated [B]``. ``g`` is the graph on ``state.position``."""
+    observation, z = observe(state.position, state.awareness, p.width, p.height)
+    return {
+        "observation": observation,
+        "z": z,
+        "lambda2": fiedler(g.adjacency, g.connected),
+        "connected": g.connected,
+        "n_clusters": n_clusters(g.reach),
+        "truncated": state.step >= p.max_steps,
+    }
+
+
+def reset_outputs(state: CoverageState, p: CoverageParams) -> dict[str, torch.Tensor]:
+    """:func:`outputs` of a fresh state, with its collision flags and zero reward terms."""
+    zeros = torch.zeros(state.z_sum.shape, device=state.z_sum.device)
+    return {**outputs(state, graph(state.position, p.comm_d2), p),
+            "collided": collision_flags(state.position, p.collision_d2),
+            **{k: zeros for k in REWARD_TERMS}}
 
 
 def initial_state(position: torch.Tensor, p: CoverageParams) -> CoverageState:
@@ -286,9 +384,8 @@ def initial_state(position: torch.Tensor, p: CoverageParams) -> CoverageState:
 def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     """Algorithm 1, one step k-1 -> k for every env at once.
 
-    Returns the new state and a dict of outputs: ``observation [B, N, 2+M]``, ``z [B, N, H,
-    W]``, the reward terms ``[B, N]``, ``reward [B, N]``, ``lambda2 [B]``, ``connected [B]``,
-    ``n_clusters [B]``, ``collided [B, N]``, ``truncated [B]``.
+    Returns the new state and a dict of outputs: those of :func:`outputs`, the reward terms
+    ``[B, N]``, ``reward [B, N]`` and ``collided [B, N]``.
     """
     k = state.step + 1
     position, out_of_bounds = move(state.position, action, p.width, p.height)
@@ -296,13 +393,11 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     if p.collision_resolution:
         position = resolve_collisions(position, p.width, p.height)
 
-    adjacency = comm_graph(position, p.comm_d2)
-    reach = reachability(adjacency)
-    connected = reach.flatten(1).all(-1)
+    g = graph(position, p.comm_d2)
     if p.consensus == "component":
-        neighbourhood = reach
+        neighbourhood = g.reach
     else:
-        neighbourhood = adjacency | ~off_diagonal(p.n_agents, position.device)
+        neighbourhood = g.adjacency | ~off_diagonal(p.n_agents, position.device)
 
     sensed = sense(position, p.width, p.height, p.sense_d2)
     count = sensing_count(sensed, neighbourhood)
@@ -310,22 +405,19 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     last_visit = update_last_visit(state.last_visit, count, neighbourhood, k)
     explore = exploration_flags(sensed, state.last_visit, k, p.h_T)
 
-    observation = observe(position, normalise(awareness), p.width, p.height)
-    z = observation[..., 2:].unflatten(-1, (p.height, p.width))  # a view: Z is written once
-    z_sum = z.flatten(2).sum(-1)
-    terms = reward_terms(p, z_sum, state.z_sum, explore, connected, out_of_bounds, collided)
-    outputs = {
-        "observation": observation,
-        "z": z,
-        "reward": sum(terms.values()),
-        "lambda2": fiedler(adjacency, connected),
-        "connected": connected,
-        "n_clusters": n_clusters(reach),
-        "collided": collided,
-        "truncated": k >= p.max_steps,
-        **terms,
-    }
-    return CoverageState(position, awareness, last_visit, z_sum, k), outputs
+    new = CoverageState(position, awareness, last_visit, state.z_sum, k)
+    out = outputs(new, g, p)
+    z_sum = out["z"].flatten(2).sum(-1)
+    terms = reward_terms(p, z_sum, state.z_sum, explore, g.connected, out_of_bounds, collided)
+    out.update(reward=sum(terms.values()), collided=collided, **terms)
+    return new._replace(z_sum=z_sum), out
+
+
+def record_age(state: CoverageState) -> torch.Tensor:
+    """Steps since each agent's last-visit record (4) of each cell, ``[B, N, H, W]`` int64;
+    a cell never seen counts as ``step``, the whole episode (no record is set at k = 0)."""
+    k = state.step.view(-1, 1, 1, 1)
+    return (k - state.last_visit.long()).clamp_max(k)
 
 
 def compiled_step(**kwargs):
@@ -335,10 +427,11 @@ def compiled_step(**kwargs):
     return torch.compile(step, **{"dynamic": False, **kwargs})
 
 
-def initial_positions(b: int, p: CoverageParams, init: str, generator: torch.Generator,
+def initial_positions(b: int, p: CoverageParams, generator: torch.Generator,
                       device) -> torch.Tensor:
     """Distinct random cells ``[B, N, 2]``; with ``init="connected"`` each agent is drawn
-    among the free cells within R of an agent already placed, so the graph is connected."""
+    among the free cells within R of an agent already placed, so the graph is connected
+    (``p.init`` chooses)."""
     m = p.width * p.height
     cells = torch.arange(m, device=device)
     cell_x, cell_y = cells % p.width, cells // p.width
@@ -346,12 +439,12 @@ def initial_positions(b: int, p: CoverageParams, init: str, generator: torch.Gen
     near = torch.ones(b, m, dtype=torch.bool, device=device)
     chosen = []
     for i in range(p.n_agents):
-        allowed = free & near if init == "connected" else free
+        allowed = free & near if p.init == "connected" else free
         score = torch.rand(b, m, generator=generator, device=device)
         cell = score.masked_fill(~allowed, -1.0).argmax(-1)
         chosen.append(cell)
         free[torch.arange(b, device=device), cell] = False
-        if init == "connected":
+        if p.init == "connected":
             dx = cell_x - (cell % p.width).unsqueeze(-1)
             dy = cell_y - (cell // p.width).unsqueeze(-1)
             reach_i = dx * dx + dy * dy <= p.comm_d2

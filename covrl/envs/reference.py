@@ -1,4 +1,4 @@
-"""A plain reference implementation of ``../shared/spec/dynamics.md``: Python loops over
+"""A plain reference implementation of the contract in ``docs/model.md``: Python loops over
 environments and agents, numpy over cells, float64 throughout.
 
 It is written from the spec, independently of :mod:`covrl.envs.dynamics`, and serves as the

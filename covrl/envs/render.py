@@ -13,8 +13,7 @@ only updates and redraws the parts that change, which keeps a 500-frame GIF to s
 
 from __future__ import annotations
 
-import os
-import tempfile
+from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
@@ -24,6 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from tensordict import TensorDictBase
 
+from covrl.atomic import write_atomic
 from covrl.envs import dynamics
 
 CONNECTED_COLOUR = (0.10, 0.75, 0.10)
@@ -39,17 +39,17 @@ class FrameRenderer:
     :meth:`close`.
 
     ``env`` gives the geometry: ``grid_size``, ``cell_size``, ``sensing_radius``, ``n_agents``
-    and ``params.comm_d2`` (links are decided exactly as in :func:`dynamics.comm_graph`).
+    and ``params.comm_d2`` (links are decided exactly as in :func:`dynamics.graph`).
     """
 
     def __init__(self, env):
-        self.width, self.height = env.grid_size
-        self.mu = env.cell_size
+        self.width, self.height = env.params.grid_size
+        self.mu = env.params.cell_size
         self.n_agents = env.n_agents
         self.comm_d2 = env.params.comm_d2
         self.fig, self.ax = self._layout()
         self.canvas = FigureCanvasAgg(self.fig)
-        self._make_artists(env.sensing_radius)
+        self._make_artists(env.params.sensing_radius)
 
     def _layout(self):
         longer = max(self.width, self.height)
@@ -116,8 +116,7 @@ class FrameRenderer:
         z = dynamics.normalise(td.get(("agents", "awareness"))[env_index].float().cpu())
         z_map = z.amax(0) if agent is None else z[agent]
 
-        adjacency = dynamics.comm_graph(position, self.comm_d2)
-        connected = dynamics.reachability(adjacency).flatten(1).all(-1)
+        adjacency, _, connected = dynamics.graph(position, self.comm_d2)
         lambda2 = dynamics.fiedler(adjacency, connected).item()
 
         centre = (position[0].numpy() + 0.5) * self.mu  # [N, 2] metres
@@ -168,8 +167,7 @@ def save_gif(rollout: TensorDictBase, env, path, env_index: int = 0, fps: float 
 
     Frame ``t`` shows ``rollout["next"][:, t]``, the state after step ``k = t + 1`` (counted
     from the rollout's start and restarted after each ``done``, so the rollout should begin at
-    a reset). The file is written to a temporary file in the same folder and moved into place,
-    so ``path`` never holds a partial GIF.
+    a reset). Written atomically: ``path`` never holds a partial GIF.
     """
     if every < 1:
         raise ValueError(f"every={every} is not allowed: every must be >= 1")
@@ -186,21 +184,17 @@ def save_gif(rollout: TensorDictBase, env, path, env_index: int = 0, fps: float 
         steps.append(step)
         step = 1 if done[t] else step + 1
 
-    path = os.fspath(path)
-    handle, tmp = tempfile.mkstemp(suffix=".gif", prefix=".tmp-",
-                                   dir=os.path.dirname(os.path.abspath(path)))
-    os.close(handle)
     frames = range(0, n_steps, every)
-    try:
-        with FrameRenderer(env) as renderer, iio.imopen(tmp, "w", plugin="pillow") as gif:
+
+    def write(tmp: Path) -> None:
+        with (FrameRenderer(env) as renderer,
+              iio.imopen(tmp, "w", plugin="pillow", extension=".gif") as gif):
             for t in frames:
                 # bits=8 palettes each frame as it comes, so the frames held until the file
                 # is closed take one byte per pixel, not three. Pillow would merge identical
                 # consecutive frames; the step in the title keeps every frame distinct.
                 gif.write(renderer.draw(nxt[:, t], env_index, agent, steps[t]),
                           is_batch=False, bits=8, duration=1000 / fps, loop=0)
-        os.replace(tmp, path)
-    except BaseException:
-        os.remove(tmp)
-        raise
+
+    write_atomic(Path(path), write)
     return len(frames)

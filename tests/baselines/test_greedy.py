@@ -17,9 +17,8 @@ def tensordict(position, z, width, height):
     """A one-env input: positions ``[N, 2]``, maps ``z [N, H, W]``."""
     position = torch.tensor([position])
     z = torch.as_tensor(z, dtype=torch.float32).unsqueeze(0)
-    scale = torch.tensor((width - 1, height - 1))
-    obs = torch.cat((position / scale, z.flatten(2)), -1)
-    agents = TensorDict({"position": position, "observation": obs}, batch_size=position.shape[:2])
+    assert z.shape[-2:] == (height, width)
+    agents = TensorDict({"position": position, "z": z}, batch_size=position.shape[:2])
     return TensorDict({"agents": agents}, batch_size=[1])
 
 

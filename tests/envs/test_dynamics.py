@@ -1,5 +1,6 @@
 """Each equation on a tiny grid, against numbers worked out by hand."""
 
+import dataclasses
 import math
 
 import pytest
@@ -16,12 +17,18 @@ def pos(*cells):
 
 
 def params(**kw):
-    base = dict(n_agents=2, width=4, height=3, sense_d2=1, comm_d2=4, collision_d2=1,
-                alpha=0.1, beta=1.0, zeta0=0.01, max_steps=3, collision_resolution=True,
-                consensus="neighbors", h_A=2.0, h_E=10.0, h_T=50, h_C=0.5, h_D=20.0,
-                h_B=1.0, h_S=20.0)
+    """4 x 3 cells of 1 m; sensing 1 m, comm range 2 m and collision distance 1 m give the
+    squared cell counts 1, 4 and 1."""
+    base = dict(n_agents=2, grid_size=(4, 3), sensing_radius=1.0, comm_range=2.0,
+                collision_distance=1.0, max_steps=3)
     base.update(kw)
     return dyn.CoverageParams(**base)
+
+
+def test_params_derive_cell_counts_from_metres():
+    p = params(cell_size=0.5, sensing_radius=1.2, comm_range=2.0, collision_distance=None)
+    assert (p.width, p.height) == (4, 3)
+    assert (p.sense_d2, p.comm_d2, p.collision_d2) == (5, 16, 1)  # 2.4, 4 and 1 cells
 
 
 def test_max_sq_cells_is_exact_at_the_disk_edge():
@@ -234,16 +241,38 @@ def test_observation_is_own_position_then_own_z():
     assert obs.shape == (1, 2, 2 + 12)
     assert obs[0, 0, :2].tolist() == [1.0, 0.0] and obs[0, 1, :2].tolist() == [0.0, 1.0]
     assert torch.equal(obs[0, :, 2:], dyn.normalise(s1.awareness).flatten(2)[0])
+    assert torch.equal(out["z"], dyn.normalise(s1.awareness))  # the same Z, unsliced
+
+
+def test_reset_outputs_match_a_step_that_changes_nothing_of_the_graph():
+    p = params(n_agents=2)
+    state = dyn.initial_state(pos((0, 0), (1, 0)), p)
+    out = dyn.reset_outputs(state, p)
+    assert out["connected"].item() and out["n_clusters"].item() == 1
+    assert out["lambda2"].item() == pytest.approx(2.0) and out["collided"].all()
+    assert not out["truncated"].any() and out["z"].shape == (1, 2, 3, 4)
+    assert all(out[k].eq(0).all() for k in dyn.REWARD_TERMS)
+
+
+def test_record_age_counts_steps_since_the_record_and_the_episode_if_never():
+    p = params(n_agents=1)
+    state = dyn.initial_state(pos((0, 0)), p)
+    for action in (HOLD, EAST, EAST):
+        state, _ = dyn.step(state, torch.tensor([[action]]), p)
+    age = dyn.record_age(state)[0, 0]  # [y, x] at k = 3, after (0,0), (1,0), (2,0)
+    assert age[0, 0].item() == 1  # sensed last at k = 2, from (1, 0)
+    assert age[1, 0].item() == 2  # (0, 1): sensed only at k = 1
+    assert age[0, 3].item() == 0 and age[2, 3].item() == 3  # sensed now; never seen: k
 
 
 def test_initial_positions_connected_and_distinct():
-    p = params(n_agents=6, width=10, height=10, comm_d2=2)
+    p = params(n_agents=6, grid_size=(10, 10), comm_range=1.5)
     g = torch.Generator().manual_seed(3)
-    start = dyn.initial_positions(64, p, "connected", g, "cpu")
-    reach = dyn.reachability(dyn.comm_graph(start, p.comm_d2))
-    assert reach.all()
+    start = dyn.initial_positions(64, p, g, "cpu")
+    g_start = dyn.graph(start, p.comm_d2)
+    assert g_start.reach.all() and g_start.connected.all()
     assert (dyn.pairwise_sq_dist(start) + torch.eye(6, dtype=torch.long) > 0).all()
-    uni = dyn.initial_positions(64, p, "uniform", g, "cpu")
+    uni = dyn.initial_positions(64, dataclasses.replace(p, init="uniform"), g, "cpu")
     assert (dyn.pairwise_sq_dist(uni) + torch.eye(6, dtype=torch.long) > 0).all()
-    assert not dyn.reachability(dyn.comm_graph(uni, p.comm_d2)).all()
+    assert not dyn.graph(uni, p.comm_d2).connected.all()
     assert math.prod(uni.shape) == 64 * 6 * 2

@@ -1,5 +1,7 @@
 # covrl-train: train a team with PPO (IPPO or MAPPO), then evaluate it (Table I metrics).
 # Every value is typed by covrl/config.py; `covrl-train --cfg job` prints the composed config.
+# `device` (cpu | cuda | cuda:0 ...) and `threads` (torch intra-op threads, null: torch's
+# default) are top-level keys, the same in covrl-evaluate and covrl-baseline.
 defaults:
   - config_schema
   - env: paper

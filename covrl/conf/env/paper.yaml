@@ -1,4 +1,5 @@
-# The paper preset (section IV, Table I; domain size from shared/spec/dynamics.md).
+# The paper preset (section IV, Table I; the domain size is the one docs/model.md fixes).
+# The same values are the defaults of covrl.envs.dynamics.CoverageParams (a test holds them equal).
 defaults:
   - env_schema
   - _self_

@@ -6,7 +6,6 @@ episodes: 500             # total frames = episodes * env.max_steps (the paper: 
 num_envs: 10              # parallel envs; one iteration = one episode in each
 lr: 0.001                 # the paper's learning rate
 seed: 0
-device: cpu               # cpu | cuda | cuda:0 ...
 gamma: 0.99
 lmbda: 0.95               # GAE lambda
 clip_epsilon: 0.2
@@ -19,4 +18,3 @@ reward_scale: 0.01        # rewards are multiplied by this for learning only (lo
 value_norm: true          # PopArt normalisation of the critic targets
 checkpoint_every: 5       # iterations between checkpoints (also one at the end and on Ctrl-C)
 resume: null              # path of a checkpoint to continue from
-threads: null             # torch intra-op threads; null: torch's default

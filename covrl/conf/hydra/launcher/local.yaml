@@ -1,5 +1,5 @@
 # Parallel runs on this machine: one job per core, each with one torch thread.
-#   covrl-train -m experiment=table1 hydra/launcher=local train.threads=1
+#   covrl-train -m experiment=table1 hydra/launcher=local threads=1
 defaults:
   - joblib
 

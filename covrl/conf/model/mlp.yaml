@@ -2,7 +2,6 @@
 defaults:
   - model_schema
   - _self_
-name: mlp
 num_cells: [256, 256]
 activation: relu          # relu | tanh
 share_params: false       # false: one network per agent, as in the paper

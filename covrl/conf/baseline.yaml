@@ -1,7 +1,7 @@
-# python -m covrl.baselines.run baseline=<random|lawnmower|greedy>: score a non-learned
-# controller with the same evaluation as the learned policies (Table I metrics).
-# The twelve paper configurations, all three baselines:
-#   python -m covrl.baselines.run -m baseline=random,lawnmower,greedy env.n_agents=2,4,6 \
+# covrl-baseline baseline=<random|lawnmower|greedy>: score a non-learned controller with
+# the same evaluation as the learned policies (Table I metrics). `device` and `threads`
+# (covrl/config.py, RunConfig) apply as in covrl-train. The twelve paper configurations:
+#   covrl-baseline -m baseline=random,lawnmower,greedy env.n_agents=2,4,6 \
 #     env.sensing_radius=5,7 env.comm_range=5,15
 defaults:
   - baseline_run_schema
@@ -9,9 +9,6 @@ defaults:
   - env: paper
   - eval: default
   - _self_
-
-device: cpu               # torch device of the env and the controller
-threads: null             # torch intra-op threads; null: torch's default
 
 hydra:
   run:

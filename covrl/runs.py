@@ -1,0 +1,65 @@
+"""Run bookkeeping shared by the entry points: the process set-up, and for those that write a
+``results.json``, skipping a run that is done, timing it, recording the git revision and the
+config, writing the results atomically and printing the Table I row."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+from covrl.atomic import write_json_atomic
+from covrl.envs.malloc import keep_freed_memory
+
+RESULTS = "results.json"
+TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score")
+
+
+def start(cfg) -> None:
+    """What every entry point does first: tune malloc for the env's large temporaries (a
+    process-wide change, so only entry points make it) and set torch's threads."""
+    keep_freed_memory()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+
+
+def table1_row(result: dict) -> str:
+    return "  ".join(f"{k}={result[k]:.4f}" for k in TABLE1)
+
+
+def git_revision() -> str:
+    """The revision of the checkout covrl runs from; ``"unknown"`` outside a git checkout
+    (an installed wheel)."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
+    """``job()`` -> its result, written to ``run_dir / results.json`` with ``method``, the
+    resolved ``config``, ``git_revision`` and ``wall_seconds`` added; returns that payload.
+
+    A run dir that already holds ``results.json`` is done: its payload is returned and
+    ``job`` is not called, so a re-run sweep skips finished runs.
+    """
+    done = Path(run_dir) / RESULTS
+    if done.exists():
+        print(f"{done} exists: skipping this run")
+        return json.loads(done.read_text())
+    started = time.perf_counter()
+    result = job()
+    result.update(method=method, config=OmegaConf.to_container(cfg, resolve=True),
+                  git_revision=git_revision(), wall_seconds=time.perf_counter() - started)
+    write_json_atomic(done, result)
+    env = cfg.env
+    print(f"{method} N={env.n_agents} sigma={env.sensing_radius} R={env.comm_range}: "
+          f"{table1_row(result)}")
+    return result
