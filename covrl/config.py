@@ -46,6 +46,7 @@ class AlgoConfig:
 
 @dataclass
 class ModelConfig:
+    inputs: list[str] = MISSING
     num_cells: list[int] = MISSING
     activation: str = MISSING
     share_params: bool = MISSING
@@ -103,6 +104,7 @@ class Config(RunConfig):
     train: TrainConfig = MISSING
     logger: LoggerConfig = MISSING
     eval: EvalConfig = MISSING
+    recipe: str = MISSING           # the name of the recipe group's choice
 
 
 @dataclass

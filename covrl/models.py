@@ -4,24 +4,65 @@ Both algorithms use the same decentralised actors (each agent acts on its own ob
 section III-B-2). The critic of IPPO sees its own agent's observation; the critic of MAPPO
 sees every agent's observation (``MultiAgentMLP(centralized=True)``). That flag,
 ``algo.centralised_critic``, is the whole difference.
+
+What an agent observes is ``model.inputs``: keys under ``"agents"``, flattened per agent and
+concatenated (``observation``, the paper's, or the learning views of
+:mod:`covrl.envs.views`). Where the env outputs the shield's ``("agents", "action_mask")``,
+the actor samples only allowed moves (``MaskedCategorical``).
 """
 
 from __future__ import annotations
 
-from tensordict.nn import TensorDictModule
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torch.distributions import Categorical
-from torchrl.modules import MultiAgentMLP, PopArtValueNorm, ProbabilisticActor, ValueOperator
+from torchrl.modules import (
+    MaskedCategorical,
+    MultiAgentMLP,
+    PopArtValueNorm,
+    ProbabilisticActor,
+    ValueOperator,
+)
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
-OBSERVATION = ("agents", "observation")
+FEATURES = ("agents", "features")
 ACTION = ("agents", "action")
+MASK = ("agents", "action_mask")
 
 
-def _mlp(env, model_cfg, n_outputs: int, centralized: bool, device) -> MultiAgentMLP:
+class Concat(nn.Module):
+    """Flatten each input's trailing ``dims[i]`` dimensions and concatenate them."""
+
+    def __init__(self, dims: list[int]):
+        super().__init__()
+        self.dims = dims
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return torch.cat([x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims,
+                                                                  strict=True)], -1)
+
+
+def _features(env, model_cfg) -> tuple[TensorDictModule, int]:
+    """The module writing ``("agents", "features") [..., N, F]`` and ``F``."""
+    specs = env.observation_spec["agents"]
+    missing = [k for k in model_cfg.inputs if k not in specs.keys()]
+    if missing:
+        raise ValueError(f"model.inputs={list(model_cfg.inputs)} is not allowed: the env "
+                         f"outputs no {missing} (local_view needs env.view_radius > 0, "
+                         f"coarse_view env.coarse_size > 0)")
+    shapes = [specs[k].shape[2:] for k in model_cfg.inputs]  # after [B, N]
+    module = TensorDictModule(Concat([len(s) for s in shapes]),
+                              in_keys=[("agents", k) for k in model_cfg.inputs],
+                              out_keys=[FEATURES])
+    return module, sum(s.numel() for s in shapes)
+
+
+def _mlp(env, model_cfg, n_inputs: int, n_outputs: int, centralized: bool,
+         device) -> MultiAgentMLP:
     return MultiAgentMLP(
-        n_agent_inputs=env.observation_spec[OBSERVATION].shape[-1],
+        n_agent_inputs=n_inputs,
         n_agent_outputs=n_outputs,
         n_agents=env.n_agents,
         centralized=centralized,
@@ -33,33 +74,35 @@ def _mlp(env, model_cfg, n_outputs: int, centralized: bool, device) -> MultiAgen
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:
-    """Section IV: hidden layers of ``num_cells`` then 5 logits, a categorical over eq. (6).
-
-    Deterministic exploration (evaluation) takes the argmax action.
-    """
+    """Section IV: hidden layers of ``num_cells`` then 5 logits, a categorical over eq. (6)
+    (masked by the shield where the env has one). Deterministic exploration (evaluation)
+    takes the most likely allowed action."""
     n_actions = env.full_action_spec_unbatched[ACTION].space.n
+    features, n_inputs = _features(env, model_cfg)
     logits = TensorDictModule(
-        _mlp(env, model_cfg, n_actions, centralized=False, device=device),
-        in_keys=[OBSERVATION],
-        out_keys=[("agents", "logits")],
-    )
+        _mlp(env, model_cfg, n_inputs, n_actions, centralized=False, device=device),
+        in_keys=[FEATURES], out_keys=[("agents", "logits")])
+    masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
-        module=logits,
+        module=TensorDictSequential(features, logits),
         spec=env.full_action_spec_unbatched,
-        in_keys=[("agents", "logits")],
+        in_keys={"logits": ("agents", "logits"), **({"mask": MASK} if masked else {})},
         out_keys=[ACTION],
-        distribution_class=Categorical,
+        distribution_class=MaskedCategorical if masked else Categorical,
         return_log_prob=True,
     )
 
 
-def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
+def make_critic(env, model_cfg, algo_cfg, device) -> TensorDictSequential:
     """One value per agent ``[B, N, 1]``; centralised for MAPPO, local for IPPO."""
-    return ValueOperator(
-        module=_mlp(env, model_cfg, 1, centralized=algo_cfg.centralised_critic, device=device),
-        in_keys=[OBSERVATION],
+    features, n_inputs = _features(env, model_cfg)
+    value = ValueOperator(
+        module=_mlp(env, model_cfg, n_inputs, 1, centralized=algo_cfg.centralised_critic,
+                    device=device),
+        in_keys=[FEATURES],
         out_keys=[("agents", "state_value")],
     )
+    return TensorDictSequential(features, value)
 
 
 def make_loss(actor, critic, env, algo_cfg, train_cfg, device):

@@ -37,12 +37,14 @@ LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 
 
 def make_train_env(cfg) -> TransformedEnv:
-    """The training env: raw episode reward summed for the logs, then scaled for learning."""
+    """The training env: raw episode reward summed for the logs, then scaled for learning.
+    Maps the learner does not read are not kept in the rollouts."""
     base = CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
                        **env_kwargs(cfg.env))
     reward = ("agents", "reward")
+    unread = ["awareness"] + ([] if "observation" in cfg.model.inputs else ["observation"])
     return TransformedEnv(base, Compose(
-        ExcludeTransform(("agents", "awareness")),  # the raw zeta: the learner reads Z
+        ExcludeTransform(*[("agents", k) for k in unread]),
         RewardSum(in_keys=[reward], out_keys=[("agents", "episode_reward")]),
         RewardScaling(loc=0.0, scale=cfg.train.reward_scale, in_keys=[reward]),
     ))
@@ -177,7 +179,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     bar.close()
 
     result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
-    return {**result, "frames": frames, "iterations": iteration}
+    return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}
 
 
 config_module.register()

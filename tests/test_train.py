@@ -102,6 +102,24 @@ def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
         train(tiny_cfg("env.comm_range=-2"), tmp_path)
 
 
+def test_the_covrl_recipe_sets_its_pieces_and_overrides_apply_on_top(cfg_of):
+    paper, covrl = cfg_of(), cfg_of("recipe=covrl", "algo=mappo", "env.view_radius=3")
+    assert paper.recipe == "paper" and covrl.recipe == "covrl"
+    assert not paper.env.shield and paper.env.reward == "paper"
+    assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
+    assert covrl.env.shield and covrl.env.reward == "team" and covrl.model.share_params
+    assert covrl.env.view_radius == 3 and covrl.algo.name == "mappo"
+    assert list(covrl.model.inputs) == ["local_view", "coarse_view"]
+
+
+@pytest.mark.parametrize("algo", ["ippo", "mappo"])
+def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
+    result = train(tiny_cfg("recipe=covrl", f"algo={algo}", "env.view_radius=1",
+                            "env.coarse_size=3"), tmp_path)
+    assert result["recipe"] == "covrl" and result["config"]["env"]["shield"]
+    assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
+
+
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     cfg = tiny_cfg(f"algo={algo}")

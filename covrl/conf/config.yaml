@@ -10,14 +10,15 @@ defaults:
   - train: default
   - logger: tensorboard
   - eval: default
+  - recipe: paper          # paper | covrl (covrl/conf/recipe/): a whole set-up at once
   - _self_
   - experiment: null       # e.g. experiment=table1 (conf/experiment/)
 
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${algo.name}_${recipe}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${algo.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}_seed${train.seed}
+    subdir: ${algo.name}_${recipe}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}_seed${train.seed}
   job:
     chdir: false

@@ -9,6 +9,9 @@ from torchrl.envs import EnvBase
 
 from covrl.envs import dynamics
 from covrl.envs.dynamics import REWARD_TERMS, CoverageParams, CoverageState
+from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
+
+OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view")  # per agent, when asked for
 
 
 class CoverageEnv(EnvBase):
@@ -25,7 +28,9 @@ class CoverageEnv(EnvBase):
     ``("agents", "position") [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness")
     [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its five terms under
     ``("agents", "info")``, ``("agents", "collided") [B, N, 1]`` (the flag of 8e),
-    ``lambda2``, ``connected``, ``n_clusters`` and the done flags ``[B, 1]``.
+    ``lambda2``, ``connected``, ``n_clusters`` and the done flags ``[B, 1]``. Options add
+    ``("agents", "action_mask") [B, N, 5]`` (``shield=True``), ``("agents", "local_view")``
+    (``view_radius > 0``) and ``("agents", "coarse_view")`` (``coarse_size > 0``).
     """
 
     batch_locked = True
@@ -72,11 +77,25 @@ class CoverageEnv(EnvBase):
         return dynamics.record_age(self.state)
 
     def _make_specs(self) -> None:
+        p = self.params
         b, n = self.batch_size[0], self.n_agents
-        w, h = self.params.grid_size
+        w, h = p.grid_size
         agents = (b, n)
+        options = {}
+        if p.shield:
+            options["action_mask"] = Binary(n=5, shape=(*agents, 5), dtype=torch.bool,
+                                            device=self.device)
+        if p.view_radius:
+            side = 2 * p.view_radius + 1
+            options["local_view"] = Unbounded((*agents, len(LOCAL_CHANNELS), side, side),
+                                              device=self.device)
+        if p.coarse_size:
+            c = p.coarse_size
+            options["coarse_view"] = Unbounded((*agents, len(COARSE_CHANNELS), c, c),
+                                               device=self.device)
         self.observation_spec = Composite(
             agents=Composite(
+                **options,
                 observation=Unbounded((*agents, 2 + w * h), device=self.device),
                 z=Bounded(low=0.0, high=1.0, shape=(*agents, h, w), device=self.device),
                 position=Bounded(low=torch.zeros(*agents, 2, dtype=torch.long),
@@ -177,6 +196,7 @@ class CoverageEnv(EnvBase):
             "awareness": state.awareness,
             "collided": out["collided"].unsqueeze(-1),
             "info": {k: out[k].unsqueeze(-1) for k in REWARD_TERMS},
+            **{k: out[k] for k in OPTIONAL_KEYS if k in out},
         }
         if "reward" in out:
             agents["reward"] = out["reward"].unsqueeze(-1)

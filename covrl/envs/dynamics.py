@@ -16,23 +16,17 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from covrl.envs import shield, views
+from covrl.envs.grid import MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
+
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
 REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision")
 
 
-def max_sq_cells(radius: float, cell_size: float) -> int:
-    """Largest integer ``d2`` with ``cell_size * sqrt(d2) <= radius`` (-1 if none)."""
-    r2 = radius * radius
-    mu2 = cell_size * cell_size
-    d2 = math.floor(r2 / mu2) + 1
-    while d2 >= 0 and d2 * mu2 > r2:
-        d2 -= 1
-    return d2
-
-
 INITS = ("connected", "uniform")
 CONSENSUS = ("neighbors", "component")
+REWARDS = ("paper", "team")
 
 
 def _require(ok: bool, name: str, value, allowed: str) -> None:
@@ -72,6 +66,10 @@ class CoverageParams:
     h_D: float = 20.0                          # (8c), penalty magnitude
     h_B: float = 1.0                           # (8d), penalty magnitude
     h_S: float = 20.0                          # (8e), penalty magnitude
+    reward: str = "paper"                      # (8a), (8b) on the own map, or the team's
+    shield: bool = False                       # output the connectivity shield's mask
+    view_radius: int = 0                       # output local_view of this radius; 0: off
+    coarse_size: int = 0                       # output coarse_view of this size; 0: off
     width: int = field(init=False)
     height: int = field(init=False)
     sense_d2: int = field(init=False)
@@ -92,6 +90,10 @@ class CoverageParams:
         _require(0 < self.alpha < 1, "alpha", self.alpha, "in the open interval (0, 1)")
         _require(self.init in INITS, "init", self.init, f"one of {INITS}")
         _require(self.consensus in CONSENSUS, "consensus", self.consensus, f"one of {CONSENSUS}")
+        _require(self.reward in REWARDS, "reward", self.reward, f"one of {REWARDS}")
+        _require(self.view_radius >= 0, "view_radius", self.view_radius, ">= 0 (0: off)")
+        _require(0 <= self.coarse_size <= min(self.grid_size), "coarse_size", self.coarse_size,
+                 f"in 0..{min(self.grid_size)} (0: off; at most the grid's shorter side)")
         _require(self.n_agents == 1 or self.init != "connected"
                  or self.comm_range >= self.cell_size, "comm_range", self.comm_range,
                  f">= cell_size ({self.cell_size}) for init='connected' with {self.n_agents} "
@@ -130,22 +132,10 @@ def move(position: torch.Tensor, action: torch.Tensor, width: int, height: int):
 
     A move that would leave D is not made; the agent stays and is flagged for (8d).
     """
-    dx = (action == 2).long() - (action == 3).long()
-    dy = (action == 0).long() - (action == 1).long()
-    target = position + torch.stack((dx, dy), dim=-1)
+    target = position + torch.tensor(MOVES, device=position.device)[action]
     size = torch.tensor((width, height), device=position.device)
     inside = ((target >= 0) & (target < size)).all(-1)
     return torch.where(inside.unsqueeze(-1), target, position), ~inside
-
-
-def pairwise_sq_dist(position: torch.Tensor) -> torch.Tensor:
-    """``[B, N, 2]`` -> squared distances in cells ``[B, N, N]``."""
-    diff = position.unsqueeze(2) - position.unsqueeze(1)
-    return (diff * diff).sum(-1)
-
-
-def off_diagonal(n: int, device) -> torch.Tensor:
-    return ~torch.eye(n, dtype=torch.bool, device=device)
 
 
 def collision_flags(position: torch.Tensor, collision_d2: int) -> torch.Tensor:
@@ -320,14 +310,26 @@ def exploration_flags(sensed, last_visit_before, step, h_T: int):
     return sensed & stale
 
 
-def reward_terms(p: CoverageParams, z_sum, z_sum_before, explore, connected, out_of_bounds,
+def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T: int):
+    """``reward="team"``: (8a) and (8b) on what agent i's connected component knows, the
+    cell-wise max over its members of Z (before and after the step) and of the last-visit
+    record, instead of i's own map. A team-mate's fresh sighting is no longer stale to i, so
+    splitting up stops paying. Returns ``gain [B, N]`` and ``explore [B, N, H, W]``."""
+    before = neighbourhood_max(normalise(state.awareness), reach).flatten(2).sum(-1)
+    after = neighbourhood_max(z, reach).flatten(2).sum(-1)
+    record = neighbourhood_max(state.last_visit, reach)
+    return after - before, exploration_flags(sensed, record, step, h_T)
+
+
+def reward_terms(p: CoverageParams, gain, explore, connected, out_of_bounds,
                  collided) -> dict[str, torch.Tensor]:
-    """Eqs. (8a)-(8e), each ``[B, N]``; (8f) is their sum."""
+    """Eqs. (8a)-(8e), each ``[B, N]``; (8f) is their sum. ``gain [B, N]``: the change of
+    the summed Z that (8a) weighs."""
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
     return {
-        "awareness_gain": p.h_A * (z_sum - z_sum_before),
+        "awareness_gain": p.h_A * gain,
         "exploration": p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32),
-        "connectivity": connectivity.expand_as(z_sum),
+        "connectivity": connectivity.expand_as(gain),
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
     }
@@ -346,9 +348,11 @@ def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height:
 def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
     """What the env reports about a state, after a step or a reset: ``observation
     [B, N, 2+M]``, ``z [B, N, H, W]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``,
-    ``truncated [B]``. ``g`` is the graph on ``state.position``."""
+    ``truncated [B]``, and where the options ask for them ``action_mask [B, N, 5]``
+    (:mod:`covrl.envs.shield`), ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
+    ``g`` is the graph on ``state.position``."""
     observation, z = observe(state.position, state.awareness, p.width, p.height)
-    return {
+    out = {
         "observation": observation,
         "z": z,
         "lambda2": fiedler(g.adjacency, g.connected),
@@ -356,6 +360,13 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
         "n_clusters": n_clusters(g.reach),
         "truncated": state.step >= p.max_steps,
     }
+    if p.shield:
+        out["action_mask"] = shield.action_mask(state.position, p.width, p.height, p.comm_d2)
+    if p.view_radius:
+        out["local_view"] = views.local_view(state.position, z, g.adjacency, p.view_radius)
+    if p.coarse_size:
+        out["coarse_view"] = views.coarse_view(state.position, z, g.adjacency, p.coarse_size)
+    return out
 
 
 def reset_outputs(state: CoverageState, p: CoverageParams) -> dict[str, torch.Tensor]:
@@ -403,12 +414,16 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     count = sensing_count(sensed, neighbourhood)
     awareness = update_awareness(state.awareness, count, neighbourhood, p.alpha, p.beta)
     last_visit = update_last_visit(state.last_visit, count, neighbourhood, k)
-    explore = exploration_flags(sensed, state.last_visit, k, p.h_T)
 
     new = CoverageState(position, awareness, last_visit, state.z_sum, k)
     out = outputs(new, g, p)
     z_sum = out["z"].flatten(2).sum(-1)
-    terms = reward_terms(p, z_sum, state.z_sum, explore, g.connected, out_of_bounds, collided)
+    if p.reward == "team":
+        gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k, p.h_T)
+    else:
+        gain = z_sum - state.z_sum
+        explore = exploration_flags(sensed, state.last_visit, k, p.h_T)
+    terms = reward_terms(p, gain, explore, g.connected, out_of_bounds, collided)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
 

@@ -232,3 +232,20 @@ def test_episode_truncates_at_max_steps_through_torchrl():
     assert data.shape == (2, 6)
     assert data["next", "truncated"][:, -1].all() and not data["next", "terminated"].any()
     assert not data["next", "done"][:, :-1].any()
+
+
+def test_compiled_step_gives_the_eager_results():
+    """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
+    maps and rewards to float32 tolerance, over 20 random steps."""
+    kwargs = dict(num_envs=3, n_agents=3, seed=0, **SMALL)
+    eager, compiled = CoverageEnv(**kwargs), CoverageEnv(**kwargs, compile=True)
+    te, tc = eager.reset(), compiled.reset()
+    g = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        action = torch.randint(0, 5, (3, 3), generator=g)
+        te = step_mdp(eager.step(te.set(("agents", "action"), action)))
+        tc = step_mdp(compiled.step(tc.set(("agents", "action"), action)))
+        assert torch.equal(te["agents", "position"], tc["agents", "position"])
+        for key in (("agents", "z"), ("agents", "awareness"), "lambda2"):
+            torch.testing.assert_close(tc[key], te[key], rtol=1e-5, atol=1e-6)
+        assert torch.equal(te["n_clusters"], tc["n_clusters"])

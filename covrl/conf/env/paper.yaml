@@ -24,4 +24,8 @@ h_C: 0.5
 h_D: 20.0
 h_B: 1.0
 h_S: 20.0                 # penalty magnitude; the paper prints -20, see docs/model.md
+reward: paper             # paper (eq. 8) | team ((8a), (8b) on the component's knowledge)
+shield: false             # output ("agents", "action_mask"): moves that keep the team connected
+view_radius: 0            # output ("agents", "local_view") of (2r+1)^2 cells; 0: off
+coarse_size: 0            # output ("agents", "coarse_view") on size x size blocks; 0: off
 compile: false            # torch.compile the step (pays off for large num_envs)

@@ -9,7 +9,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/table1
-    subdir: ${algo.name}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}_seed${train.seed}
+    subdir: ${algo.name}_${recipe}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}_seed${train.seed}
   sweeper:
     params:
       env.n_agents: 2,4,6

@@ -1,0 +1,4 @@
+# @package _global_
+# The paper's stated set-up, exactly: its observation (own position and own Z map), one MLP of
+# 256-256 per agent, the reward of eq. (8), no shield, 500 episodes, lr 1e-3. The default.
+recipe: paper

@@ -1,0 +1,85 @@
+"""The connectivity shield: hand-computed masks, and its guarantee as a property test."""
+
+import pytest
+import torch
+from torchrl.envs.utils import step_mdp
+
+from covrl.envs import CoverageEnv
+from covrl.envs.shield import action_mask, rng_links, slack_sq_cells
+
+NORTH, SOUTH, EAST, WEST, HOLD = range(5)
+
+
+def pos(*cells):
+    return torch.tensor([cells], dtype=torch.long)
+
+
+def test_slack_links_are_those_two_moves_cannot_break():
+    assert slack_sq_cells(3) == -1  # R < 2 cells: no link is slack
+    assert slack_sq_cells(9) == 1  # R = 3: length 1 (+2 = 3)
+    assert slack_sq_cells(25) == 9  # R = 5: length 3
+    assert slack_sq_cells(225) == 169  # R = 15: length 13
+    assert slack_sq_cells(24) == 8  # sqrt(8) + 2 = 4.83 <= 4.899; sqrt(9) + 2 = 5 > 4.899
+
+
+def test_a_tight_link_lets_each_end_only_hold_or_close_in():
+    # R = 3 cells, agents 3 apart on a row of a 10 x 5 grid: the link is tight
+    mask = action_mask(pos((2, 2), (5, 2)), 10, 5, comm_d2=9)[0]
+    assert mask[0].tolist() == [False, False, True, False, True]  # east (toward 1), hold
+    assert mask[1].tolist() == [False, False, False, True, True]  # west (toward 0), hold
+
+
+def test_a_diagonal_tight_link_allows_both_axes_toward():
+    mask = action_mask(pos((2, 1), (4, 3)), 10, 5, comm_d2=8)[0]  # d2 = 8 = R^2
+    assert mask[0].tolist() == [True, False, True, False, True]  # north, east, hold
+    assert mask[1].tolist() == [False, True, False, True, True]  # south, west, hold
+
+
+def test_slack_links_and_links_outside_the_rng_constrain_nothing():
+    # R = 5: agents 2 apart are slack; only the walls mask moves (agent 0 is in the corner)
+    mask = action_mask(pos((0, 0), (2, 0)), 10, 5, comm_d2=25)[0]
+    assert mask[0].tolist() == [True, False, True, False, True]
+    assert mask[1].tolist() == [True, False, True, True, True]
+    # R = 4 on a line: agent 1 witnesses that 0-2 is not an RNG link (it is longer than both)
+    rng = rng_links(pos((0, 2), (2, 2), (4, 2)), comm_d2=16)[0]
+    assert rng.tolist() == [[False, True, False], [True, False, True], [False, True, False]]
+
+
+@pytest.mark.parametrize("n_agents, comm_range, grid", [
+    (2, 2.0, (8, 8)), (3, 3.0, (10, 7)), (4, 5.0, (30, 30)), (6, 5.0, (30, 30)),
+    (8, 3.0, (12, 12)), (8, 15.0, (30, 30)), (5, 1.5, (9, 9)),
+])
+def test_any_allowed_joint_action_keeps_a_connected_team_connected(n_agents, comm_range, grid):
+    """From random connected starts, 32 envs x 150 steps of uniformly random allowed moves,
+    collision resolution off (the evaluation setting): never disconnected, never an empty
+    mask, and, where R spans at least 3 cells, most agent-steps have a real choice (with
+    R = 1.5 cells every link is tight and a clumped team mostly holds)."""
+    env = CoverageEnv(num_envs=32, n_agents=n_agents, comm_range=comm_range, grid_size=grid,
+                      sensing_radius=2.0, collision_resolution=False, shield=True, seed=3,
+                      max_steps=1000)
+    g = torch.Generator().manual_seed(0)
+    td = env.reset()
+    choices = []
+    for _ in range(150):
+        mask = td["agents", "action_mask"]
+        assert mask[..., HOLD].all()
+        score = torch.rand(mask.shape, generator=g).masked_fill(~mask, -1.0)
+        td = env.step(td.set(("agents", "action"), score.argmax(-1)))
+        assert td["next", "connected"].all()
+        choices.append(mask.sum(-1).float())
+        td = step_mdp(td)
+    only_hold = (torch.stack(choices) == 1).float().mean().item()
+    assert comm_range < 3 or only_hold < 0.5, only_hold
+
+
+def test_the_env_outputs_the_mask_at_reset_and_after_each_step():
+    env = CoverageEnv(num_envs=2, n_agents=3, grid_size=(6, 6), comm_range=2.0, shield=True,
+                      seed=0)
+    td = env.reset()
+    assert td["agents", "action_mask"].shape == (2, 3, 5)
+    expected = action_mask(td["agents", "position"], 6, 6, env.params.comm_d2)
+    assert torch.equal(td["agents", "action_mask"], expected)
+    nxt = env.rand_step(td)["next"]
+    assert torch.equal(nxt["agents", "action_mask"],
+                       action_mask(nxt["agents", "position"], 6, 6, env.params.comm_d2))
+    assert "action_mask" not in CoverageEnv(n_agents=3).reset()["agents"].keys()

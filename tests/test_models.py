@@ -1,0 +1,52 @@
+"""Actors and critics: the inputs they read, the shield's mask, independence of N."""
+
+import pytest
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from covrl.envs import CoverageEnv
+from covrl.models import make_actor, make_critic
+
+VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
+             coarse_size=4)
+
+
+def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
+    model = cfg_of("recipe=covrl").model
+    env = CoverageEnv(num_envs=64, n_agents=4, shield=True, seed=0, **VIEWS)
+    actor = make_actor(env, model, "cpu")
+    td = env.reset()
+    assert not td["agents", "action_mask"].all()  # some moves are masked at the start
+    for mode in (ExplorationType.RANDOM, ExplorationType.DETERMINISTIC):
+        with set_exploration_type(mode), torch.no_grad():
+            action = actor(td.clone())["agents", "action"]
+        allowed = td["agents", "action_mask"].gather(-1, action.unsqueeze(-1))
+        assert allowed.all(), mode
+
+
+def test_inputs_are_flattened_and_concatenated(cfg_of):
+    model = cfg_of("recipe=covrl").model
+    env = CoverageEnv(num_envs=3, n_agents=2, **VIEWS)
+    critic = make_critic(env, model, cfg_of().algo, "cpu")
+    td = critic(env.reset())
+    assert td["agents", "features"].shape == (3, 2, 3 * 5 * 5 + 3 * 4 * 4)
+    assert td["agents", "state_value"].shape == (3, 2, 1)
+
+
+def test_an_input_the_env_does_not_output_is_refused(cfg_of):
+    model = cfg_of("recipe=covrl").model
+    with pytest.raises(ValueError, match="model.inputs"):
+        make_actor(CoverageEnv(n_agents=2), model, "cpu")
+
+
+def test_the_shared_view_actor_has_the_same_weights_for_any_n(cfg_of):
+    """Trained on N, run on M: the recipe's actor is one network over N-free inputs."""
+    model = cfg_of("recipe=covrl").model
+    small = make_actor(CoverageEnv(n_agents=2, shield=True, **VIEWS), model, "cpu")
+    large = make_actor(CoverageEnv(n_agents=5, shield=True, **VIEWS), model, "cpu")
+    shapes = {k: v.shape for k, v in small.state_dict().items()}
+    assert shapes == {k: v.shape for k, v in large.state_dict().items()}
+    large.load_state_dict(small.state_dict())
+    env = CoverageEnv(num_envs=2, n_agents=5, shield=True, seed=0, **VIEWS)
+    with torch.no_grad():
+        assert large(env.reset())["agents", "action"].shape == (2, 5)
