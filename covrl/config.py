@@ -132,6 +132,13 @@ class LawnmowerBaselineConfig:
 
 
 @dataclass
+class FormationBaselineConfig:
+    """A connected row formation sweeping the domain in boustrophedon passes."""
+
+    name: str = MISSING
+
+
+@dataclass
 class GreedyBaselineConfig:
     """Head for the largest awareness deficit, discounted by ``gamma ** distance``."""
 
@@ -160,7 +167,8 @@ def register() -> None:
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(name="baseline_run_schema", node=BaselineRunConfig)
     for name, node in (("random", RandomBaselineConfig), ("lawnmower", LawnmowerBaselineConfig),
-                       ("greedy", GreedyBaselineConfig)):
+                       ("greedy", GreedyBaselineConfig),
+                       ("formation", FormationBaselineConfig)):
         cs.store(group="baseline", name=f"{name}_schema", node=node)
     for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
                         ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):

@@ -5,6 +5,7 @@ that reads the env's tensordict and writes ``("agents", "action") [B, N]``, ever
 batch at once.
 """
 
+from covrl.baselines.formation import FormationBaseline
 from covrl.baselines.greedy import GreedyBaseline
 from covrl.baselines.lawnmower import LawnmowerBaseline
 from covrl.baselines.random import RandomBaseline
@@ -13,6 +14,7 @@ BASELINES = {
     "random": RandomBaseline,
     "lawnmower": LawnmowerBaseline,
     "greedy": GreedyBaseline,
+    "formation": FormationBaseline,
 }
 
-__all__ = ["BASELINES", "GreedyBaseline", "LawnmowerBaseline", "RandomBaseline"]
+__all__ = ["BASELINES", "FormationBaseline", "GreedyBaseline", "LawnmowerBaseline", "RandomBaseline"]

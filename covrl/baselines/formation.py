@@ -1,0 +1,109 @@
+"""Formation sweep: the team keeps a connected row formation and sweeps the domain in
+boustrophedon passes.
+
+Agent 0 leads; agent i's slot is ``i * s`` cells east of the leader, on its row. The spacing
+``s = min(2 sigma, R - 2)`` (in cells, at least 1) puts the sensing disks side by side where the
+links allow and keeps every formation link *slack* in the sense of the connectivity shield
+(:mod:`covrl.envs.shield`): a row in formation moves freely. The leader runs a stateless closed
+tour (the move is a function of its cell, as in :mod:`covrl.baselines.lawnmower`) over ``K``
+lanes, ``K`` even, about ``N s`` apart, from ``x = sigma`` to the last column that leaves room
+for the row and a sensing radius to the east wall (closer to the walls where D is small):
+
+- up even lanes and down odd lanes, between rows ``y_bot = sigma`` and ``y_top = H - 1 -
+  sigma`` (clamped into D), east along ``y_top`` / ``y_bot`` from one lane to the next;
+- from the bottom of the last lane into the return row ``y_bot - 1``, west along it to lane 0
+  and up again;
+- off the tour (at the start) it heads for it: vertically into ``[y_bot - 1, y_top]``, then
+  horizontally to the nearest lane.
+
+Followers step toward their slots, along the axis with the larger gap first. Every agent takes
+its move only where the shield's mask allows it, else the other axis toward its goal, else
+holds (the leader waits for its row). So with collision resolution off (the evaluation
+setting) a connected team stays connected by the shield's guarantee. Like the greedy
+baseline, it reads every agent's position.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from covrl.envs import CoverageEnv
+from covrl.envs.shield import action_mask
+
+NORTH, SOUTH, EAST, WEST, HOLD = range(5)
+
+
+class FormationBaseline(TensorDictModuleBase):
+    """Reads ``("agents", "position") [B, N, 2]``; writes ``("agents", "action") [B, N]``."""
+
+    def __init__(self, env: CoverageEnv):
+        super().__init__()
+        p = env.params
+        self.in_keys = [("agents", "position")]
+        self.out_keys = [("agents", "action")]
+        self.width, self.height, self.comm_d2 = p.width, p.height, p.comm_d2
+        n = p.n_agents
+        sigma = max(1, int(p.sensing_radius / p.cell_size))
+        spacing = max(1, min(2 * sigma, math.isqrt(p.comm_d2) - 2))
+        while n > 1 and spacing > 1 and (n - 1) * spacing > p.width - 2:
+            spacing -= 1  # the row must fit with room for two lanes
+        room = max(1, p.width - 1 - (n - 1) * spacing)  # the leader's last column
+        x_lo = min(sigma, room - 1)  # lanes a sensing radius in from the walls where they fit
+        x_hi = max(x_lo + 1, min(room, p.width - 1 - sigma - (n - 1) * spacing))
+        band = max(1, n * spacing)
+        lanes = max(2, math.ceil((x_hi - x_lo) / band) + 1)
+        lanes += lanes % 2  # an even number: the last lane goes down, to the return row
+        x = torch.linspace(x_lo, x_hi, lanes).round().long().unique()
+        if len(x) % 2:
+            x = x[:-1]  # too few columns for distinct lanes: drop to an even count
+        self.spacing = spacing
+        self.y_bot = min(max(1, sigma), p.height - 1)
+        self.y_top = max(self.y_bot, p.height - 1 - sigma)
+        self.register_buffer("lanes", x.to(env.device))
+        self.register_buffer("slot", (torch.arange(n) * spacing).to(env.device))
+
+    def leader_move(self, position: torch.Tensor) -> torch.Tensor:
+        """The tour's move from the leader's cells ``[B, 2]`` -> ``[B]``."""
+        x, y = position[:, 0], position[:, 1]
+        lane = (x.unsqueeze(-1) == self.lanes).long()  # [B, K]
+        on_lane, k = lane.any(-1), lane.argmax(-1)
+        last = len(self.lanes) - 1
+        up = torch.where(y < self.y_top, NORTH, EAST)
+        down = torch.where(y > self.y_bot, SOUTH, torch.where(k < last, EAST, SOUTH))
+        tour = torch.where(k % 2 == 0, up, down)
+        nearest = (self.lanes - x.unsqueeze(-1)).abs().argmin(-1)
+        toward_lane = torch.where(self.lanes[nearest] > x, EAST, WEST)
+        transfer = ((y == self.y_top) | (y == self.y_bot)) & (x < self.lanes[-1])
+        between = torch.where(transfer, EAST, toward_lane)
+        move = torch.where(on_lane, tour, between)
+        ret = torch.where(x > self.lanes[0], WEST, NORTH)
+        move = torch.where(y == self.y_bot - 1, ret, move)
+        move = torch.where(y > self.y_top, SOUTH, move)
+        return torch.where(y < self.y_bot - 1, NORTH, move)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        position = td.get(("agents", "position"))
+        leader = position[:, 0]
+        target = leader.unsqueeze(1) + torch.stack(
+            (self.slot, torch.zeros_like(self.slot)), -1)  # [B, N, 2]
+        gap = target - position
+        along_x = torch.where(gap[..., 0] > 0, EAST, WEST)
+        along_y = torch.where(gap[..., 1] > 0, NORTH, SOUTH)
+        x_first = gap[..., 0].abs() >= gap[..., 1].abs()
+        first = torch.where(x_first, along_x, along_y)
+        second = torch.where(x_first, along_y, along_x)
+        moving = gap.abs().sum(-1) > 0
+        second_ok = torch.where(x_first, gap[..., 1] != 0, gap[..., 0] != 0)
+        first = torch.where(moving, first, HOLD)
+        second = torch.where(moving & second_ok, second, HOLD)
+        first[:, 0] = self.leader_move(leader)
+        second[:, 0] = HOLD
+        allowed = action_mask(position, self.width, self.height, self.comm_d2)
+        ok_first = allowed.gather(-1, first.unsqueeze(-1)).squeeze(-1)
+        ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
+        action = torch.where(ok_first, first, torch.where(ok_second, second, HOLD))
+        return td.set(("agents", "action"), action)
