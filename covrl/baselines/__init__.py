@@ -17,4 +17,5 @@ BASELINES = {
     "formation": FormationBaseline,
 }
 
-__all__ = ["BASELINES", "FormationBaseline", "GreedyBaseline", "LawnmowerBaseline", "RandomBaseline"]
+__all__ = ["BASELINES", "FormationBaseline", "GreedyBaseline", "LawnmowerBaseline",
+           "RandomBaseline"]
