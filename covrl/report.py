@@ -145,11 +145,16 @@ def load_paper_table(path: Path | None = None) -> dict[Config, dict[str, str]]:
 
 
 def read_reward_curve(run: Run, tag: str = "episode_reward/mean") -> tuple[np.ndarray, np.ndarray]:
-    """``(frames, value)`` of a logged training scalar, from TensorBoard events or else the CSV
-    logger's files; empty arrays if the run logged neither."""
+    """``(frames, value)`` of a logged training scalar, from TensorBoard events, the CSV
+    logger's files, or the one ``scalars.csv`` of a run committed in compact form
+    (``experiments/export_runs.py``); empty arrays if the run logged none of them."""
     events = sorted((run.path / "tb").rglob("events.out.tfevents.*"))
     points: dict[int, float] = {}
-    if events:
+    if (run.path / "scalars.csv").exists():
+        with open(run.path / "scalars.csv", newline="") as f:
+            points = {int(float(row["frames"])): float(row[tag])
+                      for row in csv.DictReader(f) if row.get(tag)}
+    elif events:
         from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
         for file in events:  # a resumed run appends a new events file; later steps win

@@ -186,9 +186,10 @@ config_module.register()
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float:
+    """Returns the run's mean awareness: the objective of ``experiment=tune``."""
     start(cfg)
-    train(cfg, Path(HydraConfig.get().runtime.output_dir))
+    return train(cfg, Path(HydraConfig.get().runtime.output_dir))["mean_awareness"]
 
 
 if __name__ == "__main__":

@@ -47,3 +47,23 @@ def test_submitit_sweep_runs_locally_and_a_rerun_skips(tmp_path, tiny_overrides)
     stamps = [p.stat().st_mtime_ns for p in results]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
     assert [p.stat().st_mtime_ns for p in results] == stamps
+
+
+def test_the_tuning_experiment_searches_ppo_with_optuna(cfg_of):
+    cfg = cfg_of("experiment=tune", return_hydra_config=True)
+    assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper")
+    assert cfg.hydra.sweeper.direction == "maximize"
+    assert {"train.lr", "train.epochs", "train.entropy_coef", "train.minibatch_size",
+            "train.lmbda", "train.clip_epsilon", "train.value_norm"} <= set(
+        cfg.hydra.sweeper.params)
+
+
+def test_the_training_app_returns_its_objective(tmp_path, tiny_overrides):
+    """What the Optuna sweeper maximises: main() returns the run's mean awareness."""
+    cmd = [sys.executable, "-m", "covrl.train", "-m", "experiment=tune",
+           "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={tmp_path}", *tiny_overrides(),
+           "train.epochs=1", "threads=1"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+    best = (tmp_path / "optimization_results.yaml").read_text()
+    result = json.loads((tmp_path / "trial0" / "results.json").read_text())
+    assert f"best_value: {result['mean_awareness']}" in best

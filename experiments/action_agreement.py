@@ -1,0 +1,49 @@
+"""Why parameter sharing keeps the paper's teams together: how often every agent of a trained
+team picks the same move, over the 10 evaluation episodes of its results.
+
+    .venv/bin/python experiments/action_agreement.py RUN_DIR [RUN_DIR ...]
+
+prints, per run, the fraction of steps at which all agents take the same action (overall and
+at the steps where the team is connected), the fraction of holds, and the fraction of steps
+connected (argmax actions, collision resolution off, as the evaluation).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from covrl.checkpoint import load_checkpoint
+from covrl.evaluate import make_eval_env, policy_from_checkpoint
+
+HOLD = 4
+
+
+@torch.no_grad()
+def agreement(run_dir: Path) -> dict[str, float]:
+    actor, cfg = policy_from_checkpoint(load_checkpoint(run_dir / "checkpoints" / "last.pt"))
+    env = make_eval_env(cfg.env, cfg.eval)
+    td = env.reset()
+    same, hold, connected = [], [], []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(cfg.env.max_steps):
+            td = actor(td)
+            action = td["agents", "action"]
+            same.append((action == action[:, :1]).all(-1).float())
+            hold.append((action == HOLD).float().mean(-1))
+            td = env.step(td)
+            connected.append(td["next", "connected"][:, 0].float())
+            td = step_mdp(td)
+    same, hold, connected = (torch.stack(x, 1) for x in (same, hold, connected))
+    return {"same_action": same.mean().item(),
+            "same_action_when_connected": ((same * connected).sum() / connected.sum()).item(),
+            "hold": hold.mean().item(), "connected": connected.mean().item()}
+
+
+if __name__ == "__main__":
+    for arg in sys.argv[1:]:
+        row = agreement(Path(arg))
+        print(Path(arg).name, "  ".join(f"{k}={v:.3f}" for k, v in row.items()))

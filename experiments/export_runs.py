@@ -1,0 +1,51 @@
+"""Copy finished runs into the repository in a compact form: ``results.json`` (the awareness
+curves rounded to 4 decimals) and the logged scalars as one ``scalars.csv`` (a column per tag,
+a row per iteration), never checkpoints, maps or GIFs. ``covrl-report`` reads both.
+
+    .venv/bin/python experiments/export_runs.py multirun/learning docs/results/runs/learning
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+
+def compact(result: dict) -> dict:
+    curves = [[round(v, 4) for v in curve] for curve in result.get("awareness_over_time", [])]
+    return {**result, "awareness_over_time": curves}
+
+
+def scalars(run: Path) -> tuple[list[str], list[list]]:
+    """The CSV logger's files ``logs/train/scalars/<group>/<name>.csv`` as one table."""
+    columns: dict[str, dict[int, float]] = {}
+    for file in sorted((run / "logs").rglob("scalars/**/*.csv")):
+        tag = file.relative_to(next(p for p in file.parents if p.name == "scalars"))
+        values = columns.setdefault(str(tag.with_suffix("")), {})
+        for line in file.read_text().splitlines():
+            if line.strip():
+                step, value = line.split(",")[:2]
+                values[int(float(step))] = float(value)
+    steps = sorted({s for values in columns.values() for s in values})
+    tags = sorted(columns)
+    return ["frames", *tags], [[s, *(columns[t].get(s, "") for t in tags)] for s in steps]
+
+
+def export(src: Path, dest: Path) -> int:
+    count = 0
+    for done in sorted(src.glob("*/results.json")):
+        out = dest / done.parent.name
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "results.json").write_text(json.dumps(compact(json.loads(done.read_text()))))
+        header, rows = scalars(done.parent)
+        if rows:
+            with open(out / "scalars.csv", "w", newline="") as f:
+                csv.writer(f).writerows([header, *rows])
+        count += 1
+    return count
+
+
+if __name__ == "__main__":
+    print(f"exported {export(Path(sys.argv[1]), Path(sys.argv[2]))} runs to {sys.argv[2]}")
