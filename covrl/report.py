@@ -51,8 +51,9 @@ from matplotlib.ticker import MaxNLocator
 
 from covrl.atomic import write_atomic
 
-LEARNED = ("ippo", "mappo")
-BASELINES = ("random", "lawnmower", "greedy")  # display order; other names follow, sorted
+# A learned method is the algorithm, with "+<recipe>" for recipes other than the paper's.
+LEARNED = ("ippo", "mappo", "ippo+covrl", "mappo+covrl")
+BASELINES = ("random", "lawnmower", "greedy", "formation")  # display order; others follow
 PAPER = "paper (PPO)"
 PRESET = (4, 5.0, 15.0)  # the paper preset: covrl-train with no overrides
 FIG4_CONFIG = PRESET
@@ -60,7 +61,8 @@ FIG5_CONFIGS = ((4, 5.0, 15.0), (4, 7.0, 15.0), (6, 5.0, 15.0))
 FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
 STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
-COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange"}
+COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange", "ippo+covrl": "tab:green",
+           "mappo+covrl": "tab:red"}
 BASELINE_COLOUR = "tab:gray"
 
 
@@ -117,6 +119,8 @@ def find_runs(dirs: Iterable[Path]) -> list[Run]:
             result = json.loads(file.read_text())
             env = result["config"]["env"]
             method = result.get("method") or result["config"]["algo"]["name"]
+            if result.get("recipe", "paper") != "paper":
+                method = f"{method}+{result['recipe']}"
             config = (int(env["n_agents"]), float(env["sensing_radius"]),
                       float(env["comm_range"]))
             runs.append(Run(folder, method, config, result))
@@ -230,7 +234,10 @@ def fmt_config(config: Config) -> str:
 def method_label(method: str) -> str:
     if method == PAPER:
         return PAPER
-    return f"covrl {method.upper()}" if method in LEARNED else f"{method} (baseline)"
+    if method not in LEARNED:
+        return f"{method} (baseline)"
+    algo, _, recipe = method.partition("+")
+    return f"covrl {algo.upper()}" + (f", recipe={recipe}" if recipe else "")
 
 
 def sample_size(runs: Sequence[Run]) -> str:

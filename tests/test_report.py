@@ -238,3 +238,18 @@ def test_thin_gif_keeps_every_kth_frame_for_longer(tmp_path):
     assert len(kept) == 2
     assert abs(int(kept[1][0, 0, 0]) - 120) <= 8  # frame 3 of the source
     assert iio.immeta(dst)["duration"] == 300
+
+
+def test_recipes_are_reported_apart_and_the_formation_baseline_is_known(tmp_path):
+    make_run(tmp_path, "paper", "ippo", mean_awareness=[0.4, 0.4, 0.4])
+    covrl = make_run(tmp_path, "covrl", "ippo", mean_awareness=[0.7, 0.7, 0.7])
+    result = json.loads((covrl / "results.json").read_text())
+    (covrl / "results.json").write_text(json.dumps({**result, "recipe": "covrl"}))
+    make_run(tmp_path, "formation", "formation", training=False)
+    groups = report.group_runs(report.find_runs([tmp_path]))
+    methods = groups[(4, 5.0, 15.0)]
+    assert sorted(methods) == ["formation", "ippo", "ippo+covrl"]
+    assert report.method_order(methods) == ["ippo", "ippo+covrl", "formation"]
+    table = report.table1_markdown(groups, {})
+    assert row_cells(table, "| 4 | 5 | 15 | covrl IPPO, recipe=covrl |")[7] == "**0.7000 ± 0.0000**"
+    assert "| formation (baseline) |" in table

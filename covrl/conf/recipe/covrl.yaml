@@ -11,7 +11,7 @@ recipe: covrl
 env:
   shield: true
   reward: team
-  view_radius: 5
+  view_radius: 8
   coarse_size: 6
 model:
   inputs: [local_view, coarse_view]
