@@ -20,7 +20,7 @@ run: $(STAMP)
 	$(BIN)/covrl-train
 
 test: $(STAMP)
-	$(BIN)/ruff check covrl tests benchmarks
+	$(BIN)/ruff check covrl tests benchmarks experiments
 	$(BIN)/python -m pytest -q
 	bash .ci/wheel_check
 

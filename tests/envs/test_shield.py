@@ -46,8 +46,8 @@ def test_slack_links_and_links_outside_the_rng_constrain_nothing():
 
 
 @pytest.mark.parametrize("n_agents, comm_range, grid", [
-    (2, 2.0, (8, 8)), (3, 3.0, (10, 7)), (4, 5.0, (30, 30)), (6, 5.0, (30, 30)),
-    (8, 3.0, (12, 12)), (8, 15.0, (30, 30)), (5, 1.5, (9, 9)),
+    (2, 2.0, (8, 8)), (3, 3.0, (10, 7)), (4, 5.0, (20, 20)), (6, 5.0, (20, 20)),
+    (8, 3.0, (12, 12)), (8, 15.0, (20, 20)), (5, 1.5, (9, 9)),
 ])
 def test_any_allowed_joint_action_keeps_a_connected_team_connected(n_agents, comm_range, grid):
     """From random connected starts, 32 envs x 150 steps of uniformly random allowed moves,
@@ -55,7 +55,7 @@ def test_any_allowed_joint_action_keeps_a_connected_team_connected(n_agents, com
     mask, and, where R spans at least 3 cells, most agent-steps have a real choice (with
     R = 1.5 cells every link is tight and a clumped team mostly holds)."""
     env = CoverageEnv(num_envs=32, n_agents=n_agents, comm_range=comm_range, grid_size=grid,
-                      sensing_radius=2.0, collision_resolution=False, shield=True, seed=3,
+                      sensing_radius=1.0, collision_resolution=False, shield=True, seed=3,
                       max_steps=1000)
     g = torch.Generator().manual_seed(0)
     td = env.reset()
