@@ -1,6 +1,6 @@
 """Copy finished runs into the repository in a compact form: ``results.json`` (the awareness
-curves rounded to 4 decimals) and the logged scalars as one ``scalars.csv`` (a column per tag,
-a row per iteration), never checkpoints, maps or GIFs. ``covrl-report`` reads both.
+curves rounded to 3 decimals) and the logged scalars as one ``scalars.csv`` (a column per tag,
+a row per iteration, 5 significant digits), never checkpoints, maps or GIFs. ``covrl-report`` reads both.
 
     .venv/bin/python experiments/export_runs.py multirun/learning docs/results/runs/learning
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 
 
 def compact(result: dict) -> dict:
-    curves = [[round(v, 4) for v in curve] for curve in result.get("awareness_over_time", [])]
+    curves = [[round(v, 3) for v in curve] for curve in result.get("awareness_over_time", [])]
     return {**result, "awareness_over_time": curves}
 
 
@@ -27,7 +27,7 @@ def scalars(run: Path) -> tuple[list[str], list[list]]:
         for line in file.read_text().splitlines():
             if line.strip():
                 step, value = line.split(",")[:2]
-                values[int(float(step))] = float(value)
+                values[int(float(step))] = float(f"{float(value):.5g}")
     steps = sorted({s for values in columns.values() for s in values})
     tags = sorted(columns)
     return ["frames", *tags], [[s, *(columns[t].get(s, "") for t in tags)] for s in steps]
