@@ -1,6 +1,7 @@
 """Copy finished runs into the repository in a compact form: ``results.json`` (the awareness
 curves rounded to 3 decimals) and the logged scalars as one ``scalars.csv`` (a column per tag,
-a row per iteration, 5 significant digits), never checkpoints, maps or GIFs. ``covrl-report`` reads both.
+a row per iteration, 5 significant digits), never checkpoints, maps or GIFs.
+``covrl-report`` reads both.
 
     .venv/bin/python experiments/export_runs.py multirun/learning docs/results/runs/learning
 """
