@@ -9,10 +9,11 @@ from covrl.models import make_actor, make_critic
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
              coarse_size=4)
+VIEW_INPUTS = ("model.inputs=[local_view,coarse_view]",)
 
 
 def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
-    model = cfg_of("recipe=covrl").model
+    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
     env = CoverageEnv(num_envs=64, n_agents=4, shield=True, seed=0, **VIEWS)
     actor = make_actor(env, model, "cpu")
     td = env.reset()
@@ -25,7 +26,7 @@ def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
 
 
 def test_inputs_are_flattened_and_concatenated(cfg_of):
-    model = cfg_of("recipe=covrl").model
+    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
     env = CoverageEnv(num_envs=3, n_agents=2, **VIEWS)
     critic = make_critic(env, model, cfg_of().algo, "cpu")
     td = critic(env.reset())
@@ -34,14 +35,14 @@ def test_inputs_are_flattened_and_concatenated(cfg_of):
 
 
 def test_an_input_the_env_does_not_output_is_refused(cfg_of):
-    model = cfg_of("recipe=covrl").model
+    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
     with pytest.raises(ValueError, match="model.inputs"):
         make_actor(CoverageEnv(n_agents=2), model, "cpu")
 
 
 def test_the_shared_view_actor_has_the_same_weights_for_any_n(cfg_of):
-    """Trained on N, run on M: the recipe's actor is one network over N-free inputs."""
-    model = cfg_of("recipe=covrl").model
+    """Trained on N, run on M: a shared actor is one network over N-free inputs."""
+    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
     small = make_actor(CoverageEnv(n_agents=2, shield=True, **VIEWS), model, "cpu")
     large = make_actor(CoverageEnv(n_agents=5, shield=True, **VIEWS), model, "cpu")
     shapes = {k: v.shape for k, v in small.state_dict().items()}

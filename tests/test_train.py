@@ -107,15 +107,16 @@ def test_the_covrl_recipe_sets_its_pieces_and_overrides_apply_on_top(cfg_of):
     assert paper.recipe == "paper" and covrl.recipe == "covrl"
     assert not paper.env.shield and paper.env.reward == "paper"
     assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
-    assert covrl.env.shield and covrl.env.reward == "team" and covrl.model.share_params
+    assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "paper"
     assert covrl.env.view_radius == 3 and covrl.algo.name == "mappo"
-    assert list(covrl.model.inputs) == ["local_view", "coarse_view"]
+    assert list(covrl.model.inputs) == ["observation"]
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
     result = train(tiny_cfg("recipe=covrl", f"algo={algo}", "env.view_radius=1",
-                            "env.coarse_size=3"), tmp_path)
+                            "env.coarse_size=3", "env.reward=team",
+                            "model.inputs=[local_view,coarse_view]"), tmp_path)
     assert result["recipe"] == "covrl" and result["config"]["env"]["shield"]
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 

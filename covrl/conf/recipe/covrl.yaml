@@ -1,18 +1,15 @@
 # @package _global_
-# The project's set-up (docs/training.md has the ablation behind each choice):
-# - one actor shared by all agents: sharing is what made the paper's set-up keep its team
-#   together (identical maps give identical moves), and it makes the weights independent of N;
-# - the connectivity shield (covrl/envs/shield.py): only moves that cannot disconnect the team;
-# - the team reward: (8a), (8b) on what the connected component knows;
-# - an agent-centred view and a coarse view of the own map with the linked team-mates in them,
-#   instead of the flat 902-input map (covrl/envs/views.py).
+# The project's set-up: the paper's, plus two changes, each measured (docs/training.md):
+# - one actor (and critic) shared by all agents: on a connected team the consensus maps are
+#   the same map, so the agents move alike and keep their links; the weights do not depend on
+#   N either;
+# - the connectivity shield (covrl/envs/shield.py): only moves that cannot disconnect the team,
+#   so xi = 100 by construction in the evaluation.
+# The learning views and the team reward are options (env.view_radius, env.coarse_size,
+# model.inputs, env.reward=team) that did not measure better on top of these two.
 # Every override on the command line still applies on top.
 recipe: covrl
 env:
   shield: true
-  reward: team
-  view_radius: 8
-  coarse_size: 6
 model:
-  inputs: [local_view, coarse_view]
   share_params: true
