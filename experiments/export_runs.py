@@ -1,9 +1,11 @@
-"""Copy finished runs into the repository in a compact form: ``results.json`` (the awareness
-curves rounded to 3 decimals) and the logged scalars as one ``scalars.csv`` (a column per tag,
-a row per iteration, 5 significant digits), never checkpoints, maps or GIFs.
-``covrl-report`` reads both.
+"""Copy finished runs into the repository in a compact form: ``results.json`` and the logged
+scalars as one ``scalars.csv`` (a column per tag, a row per iteration, 5 significant digits),
+never checkpoints, maps or GIFs. ``covrl-report`` reads both. The per-step awareness curves
+(what Fig. 6 plots, most of a results.json) are kept, rounded to 3 decimals, only with
+``--curves``.
 
     .venv/bin/python experiments/export_runs.py multirun/learning docs/results/runs/learning
+    .venv/bin/python experiments/export_runs.py multirun/table1 docs/results/runs/table1 --curves
 """
 
 from __future__ import annotations
@@ -14,9 +16,11 @@ import sys
 from pathlib import Path
 
 
-def compact(result: dict) -> dict:
-    curves = [[round(v, 3) for v in curve] for curve in result.get("awareness_over_time", [])]
-    return {**result, "awareness_over_time": curves}
+def compact(result: dict, curves: bool) -> dict:
+    if not curves:
+        return {k: v for k, v in result.items() if k != "awareness_over_time"}
+    rounded = [[round(v, 3) for v in curve] for curve in result.get("awareness_over_time", [])]
+    return {**result, "awareness_over_time": rounded}
 
 
 def scalars(run: Path) -> tuple[list[str], list[list]]:
@@ -34,12 +38,12 @@ def scalars(run: Path) -> tuple[list[str], list[list]]:
     return ["frames", *tags], [[s, *(columns[t].get(s, "") for t in tags)] for s in steps]
 
 
-def export(src: Path, dest: Path) -> int:
+def export(src: Path, dest: Path, curves: bool = False) -> int:
     count = 0
     for done in sorted(src.glob("*/results.json")):
         out = dest / done.parent.name
         out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(json.dumps(compact(json.loads(done.read_text()))))
+        (out / "results.json").write_text(json.dumps(compact(json.loads(done.read_text()), curves)))
         header, rows = scalars(done.parent)
         if rows:
             with open(out / "scalars.csv", "w", newline="") as f:
@@ -49,4 +53,5 @@ def export(src: Path, dest: Path) -> int:
 
 
 if __name__ == "__main__":
-    print(f"exported {export(Path(sys.argv[1]), Path(sys.argv[2]))} runs to {sys.argv[2]}")
+    src, dest = (Path(a) for a in sys.argv[1:3])
+    print(f"exported {export(src, dest, curves='--curves' in sys.argv[3:])} runs to {dest}")
