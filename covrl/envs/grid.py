@@ -19,9 +19,14 @@ def max_sq_cells(radius: float, cell_size: float) -> int:
     return d2
 
 
+def pairwise_offset(position: torch.Tensor) -> torch.Tensor:
+    """``[B, N, 2]`` -> ``q_j - q_i`` in cells, ``[B, i, j, 2]``."""
+    return position.unsqueeze(1) - position.unsqueeze(2)
+
+
 def pairwise_sq_dist(position: torch.Tensor) -> torch.Tensor:
     """``[B, N, 2]`` -> squared distances in cells ``[B, N, N]``."""
-    diff = position.unsqueeze(2) - position.unsqueeze(1)
+    diff = pairwise_offset(position)
     return (diff * diff).sum(-1)
 
 

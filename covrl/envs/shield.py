@@ -25,7 +25,7 @@ import math
 
 import torch
 
-from covrl.envs.grid import MOVES, off_diagonal, pairwise_sq_dist
+from covrl.envs.grid import MOVES, off_diagonal, pairwise_offset, pairwise_sq_dist
 
 
 def slack_sq_cells(comm_d2: int) -> int:
@@ -59,7 +59,7 @@ def action_mask(position: torch.Tensor, width: int, height: int, comm_d2: int) -
     inside = ((target >= 0) & (target < size)).all(-1)
     d2 = pairwise_sq_dist(position)
     tight = rng_links(position, comm_d2) & (d2 > slack_sq_cells(comm_d2))  # [B, N, N]
-    delta = position.unsqueeze(1) - position.unsqueeze(2)  # [B, i, j, 2]: q_j - q_i
+    delta = pairwise_offset(position)
     toward = (delta.unsqueeze(3) * moves).sum(-1) > 0  # [B, i, j, 5]; hold: 0, not toward
     toward[..., -1] = True
     keeps = (~tight.unsqueeze(-1) | toward).all(2)  # [B, N, 5]

@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from covrl.envs.grid import pairwise_offset
+
 LOCAL_CHANNELS = ("z", "outside", "mates")  # local_view channels
 COARSE_CHANNELS = ("z", "self", "mates")  # coarse_view channels
 
@@ -37,7 +39,7 @@ def local_view(position: torch.Tensor, z: torch.Tensor, adjacency: torch.Tensor,
     flat = (cells[..., 1].clamp(0, h - 1) * w + cells[..., 0].clamp(0, w - 1))
     seen = z.flatten(2).gather(2, flat) * inside  # [B, N, K]
 
-    delta = position.unsqueeze(1) - position.unsqueeze(2)  # [B, i, j, 2]: q_j - q_i
+    delta = pairwise_offset(position)
     in_window = adjacency & (delta.abs() <= radius).all(-1)
     index = (delta[..., 1] + radius) * side + delta[..., 0] + radius
     mates = torch.zeros(b, n, side * side, device=z.device, dtype=z.dtype)
