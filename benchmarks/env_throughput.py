@@ -4,8 +4,11 @@ For each grid, number of agents N and batch size B it times, per step of all B e
 
 - ``pure eager`` / ``pure compiled``: :func:`covrl.envs.dynamics.step`, as is and through
   :func:`~covrl.envs.dynamics.compiled_step` (compilation timed separately);
-- ``env eager`` / ``env compiled``: ``CoverageEnv.step`` through TorchRL;
-- ``collector``: a ``torchrl.collectors.Collector`` with a random policy on the compiled env;
+- ``env default`` / ``env eager`` / ``env compiled``: ``CoverageEnv.step`` through TorchRL,
+  with the default ``compile="auto"`` / ``compile=False`` / ``compile=True``;
+- ``collector``: the training's collector (:func:`covrl.train.make_collector`) with a random
+  policy on the compiled env, keeping what training keeps (the maps the paper's actor does not
+  read, ``z`` and ``awareness``, excluded as :func:`covrl.train.make_train_env` does);
 - ``reference``: :class:`covrl.envs.reference.ReferenceCoverage`, Python loops over envs and
   agents. Its cost is linear in B, so it is timed at B <= 4 and extrapolated to B;
 - ``floor``: one ``torch`` copy of as many bytes as a step must at least read and write (the
@@ -17,7 +20,7 @@ ratios and the issue's targets as PASS / MISS; it asserts nothing. The effect of
 tuning of :mod:`covrl.envs.malloc` is measured in a child process with it turned off.
 
     .venv/bin/python benchmarks/env_throughput.py           # the full grid
-    .venv/bin/python benchmarks/env_throughput.py --quick   # 30x30, N = 4, B in {1, 1024}
+    .venv/bin/python benchmarks/env_throughput.py --quick   # 30x30, N = 4, B in {1, 64, 1024}
 """
 
 from __future__ import annotations
@@ -34,14 +37,18 @@ import sys
 import time
 
 import torch
-from torchrl.collectors import Collector
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.envs import ExcludeTransform, TransformedEnv
 
 from covrl.envs import CoverageEnv, dynamics
 from covrl.envs.malloc import keep_freed_memory
 from covrl.envs.reference import ReferenceCoverage
+from covrl.train import make_collector
 
-PATHS = ("pure eager", "pure compiled", "env eager", "env compiled", "collector", "reference")
-TARGET = dict(grid=30, n_agents=4, batch=1024)
+PATHS = ("pure eager", "pure compiled", "env default", "env eager", "env compiled", "collector",
+         "reference")
+TARGET = dict(grid=30, n_agents=4, batch=1024)  # the targets' configuration
 REFERENCE_BATCH = 4  # the reference loop's cost per env-step does not depend on B
 COLLECTOR_STEPS = 16  # steps per collector batch, fewer where that batch would pass:
 COLLECTOR_BYTES = 2**29  # the most memory one collector batch may take
@@ -84,14 +91,26 @@ class EnvStep:
         self.env.step(self.td)
 
 
+class RandomMoves(nn.Module):
+    """A random policy at the cost of one ``randint`` (TorchRL's spec sampling, the default
+    policy of a collector, costs ~0.3 ms a step in tensordict bookkeeping)."""
+
+    def forward(self, position: torch.Tensor) -> torch.Tensor:
+        return torch.randint(0, 5, position.shape[:-1], device=position.device)
+
+
 def collector_step(env: CoverageEnv, batch: int, repeats: int) -> float:
-    """Seconds per env step (of all B envs) of a random-policy collector on ``env``."""
+    """Seconds per env step (of all B envs) of the training's collector on ``env``, keeping
+    the keys training keeps, with a random policy."""
     w, h = env.params.grid_size
-    # observation and awareness, in the step's input and its "next", per step of B envs
-    bytes_per_step = 4 * batch * env.n_agents * (2 * h * w + 2) * 2
+    # the observation, in the step's input and its "next", per step of B envs
+    bytes_per_step = 4 * batch * env.n_agents * (h * w + 2) * 2
     steps = max(1, min(COLLECTOR_STEPS, COLLECTOR_BYTES // bytes_per_step))
-    collector = Collector(env, None, frames_per_batch=batch * steps,
-                          total_frames=batch * steps * (repeats + 2))
+    kept = TransformedEnv(env, ExcludeTransform(("agents", "z"), ("agents", "awareness")))
+    policy = TensorDictModule(RandomMoves(), in_keys=[("agents", "position")],
+                              out_keys=[("agents", "action")])
+    collector = make_collector(kept, policy, batch * steps, batch * steps * (repeats + 2),
+                               env.device)
     times, start = [], time.perf_counter()
     for i, _ in enumerate(collector):
         now = time.perf_counter()
@@ -127,7 +146,7 @@ def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
     config = dict(num_envs=batch, n_agents=n_agents, grid_size=(grid, grid), seed=0)
     g = torch.Generator().manual_seed(0)
     actions = torch.randint(0, 5, (N_ACTIONS, batch, n_agents), generator=g)
-    eager, compiled = CoverageEnv(**config), CoverageEnv(**config, compile=True)
+    eager, compiled = CoverageEnv(**config, compile=False), CoverageEnv(**config, compile=True)
     eager.reset()
     out = {"floor": floor_copy(eager, min_time, repeats)}
     if "pure eager" in paths:
@@ -140,6 +159,8 @@ def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
         out["compile s"] = time.perf_counter() - start
         if "pure compiled" in paths:
             out["pure compiled"] = per_call(first, min_time, repeats)
+    if "env default" in paths:
+        out["env default"] = per_call(EnvStep(CoverageEnv(**config), actions), min_time, repeats)
     if "env eager" in paths:
         out["env eager"] = per_call(EnvStep(eager, actions), min_time, repeats)
     if "env compiled" in paths:
@@ -205,20 +226,30 @@ def report(rows: list[dict], malloc: dict | None) -> None:
 
 
 def targets(rows: list[dict]) -> None:
-    """PASS / MISS for the issue's targets, where the run measured their configuration."""
-    row = next((r for r in rows if all(r[k] == v for k, v in TARGET.items())), None)
-    if row is None or not {"pure eager", "pure compiled"} & row.keys():
+    """PASS / MISS for the issue's targets, on the rows of :data:`TARGET`'s grid and N."""
+    at = {r["batch"]: r for r in rows
+          if r["grid"] == TARGET["grid"] and r["n_agents"] == TARGET["n_agents"]}
+    checks = []
+    big = at.get(TARGET["batch"], {})
+    if "reference" in big and "env default" in big:
+        checks.append(("B=1024: default-constructed env.step >= 40x the reference loop",
+                       big["reference"] / big["env default"], ">=", 40))
+    pure = [big[k] for k in ("pure eager", "pure compiled") if k in big]
+    if "reference" in big and pure:
+        checks.append(("B=1024: fastest step >= 120x the reference loop",
+                       big["reference"] / min(pure), ">=", 120))
+        checks.append(("B=1024: fastest step <= 3x the memory floor (ambition)",
+                       min(pure) / big["floor"], "<=", 3))
+    for b, row in sorted(at.items()):
+        if b >= 64 and {"collector", "env compiled"} <= row.keys():
+            checks.append((f"B={b}: collector <= 1.5x the bare env.step (compiled)",
+                           row["collector"] / row["env compiled"], "<=", 1.5))
+    if {"env compiled", "pure compiled"} <= at.get(64, {}).keys():
+        checks.append(("B=64: env.step <= 1.5x the pure step (compiled)",
+                       at[64]["env compiled"] / at[64]["pure compiled"], "<=", 1.5))
+    if not checks:
         return
-    kind = min(("eager", "compiled"), key=lambda k: row.get(f"pure {k}", math.inf))
-    step = row[f"pure {kind}"]
-    checks = [("pure step <= 6x floor (ambition 3x)", step / row["floor"], "<=", 6.0)]
-    if "reference" in row:
-        checks.append(("pure step >= 50x the reference loop", row["reference"] / step, ">=", 50))
-    if f"env {kind}" in row:
-        checks.append((f"env.step ({kind}) <= 1.25x pure step", row[f"env {kind}"] / step,
-                       "<=", 1.25))
-    print(f"\nTargets at {TARGET['grid']}x{TARGET['grid']}, N = {TARGET['n_agents']}, "
-          f"B = {TARGET['batch']}, on the faster pure step ({kind}):")
+    print(f"\nTargets at {TARGET['grid']}x{TARGET['grid']}, N = {TARGET['n_agents']}:")
     for name, value, sense, bound in checks:
         ok = value <= bound if sense == "<=" else value >= bound
         print(f"  {'PASS' if ok else 'MISS'}  {name}: {value:.2f}x")
@@ -227,7 +258,7 @@ def targets(rows: list[dict]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true",
-                        help="only 30x30, N = 4, B in {1, 1024}")
+                        help="only 30x30, N = 4, B in {1, 64, 1024}")
     parser.add_argument("--grid", type=int, nargs="+", default=[30, 64],
                         help="square grid sides (default: 30 64)")
     parser.add_argument("--agents", type=int, nargs="+", default=[2, 4, 6])
@@ -241,7 +272,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print results as one JSON line")
     args = parser.parse_args()
     if args.quick:
-        args.grid, args.agents, args.batch = [30], [4], [1, 1024]
+        args.grid, args.agents, args.batch = [30], [4], [1, 64, 1024]
     for name in ("grid", "agents", "batch"):
         if min(getattr(args, name)) < (2 if name == "grid" else 1):
             parser.error(f"--{name} {getattr(args, name)}: must be >= 2 for grid, >= 1 otherwise")

@@ -1,100 +1,147 @@
-"""Where the training time goes, for the paper config (30x30, sigma = 5, R = 15).
+"""Training speed against its floors, for the paper recipe and the project's (``recipe=covrl``).
 
-For N = 2, 4, 6: frames/s of collection (TorchRL Collector), of the PPO update and overall;
-the share of collection time spent in the env versus the policy network (measured with a
-hand-stepped loop of the same length); and the projected wall time of the paper's 500
-episodes. Prints numbers; asserts nothing.
+For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a few iterations
+of the training loop (``covrl.train``'s collector, GAE and PPO update, after one warm-up
+iteration) and, in the same run, two floors:
 
-    .venv/bin/python benchmarks/train_speed.py [--agents 2 4 6] [--iterations 2] [algo=mappo]
+- **env floor**: the training's env alone (same B, same compiled-or-not step, same
+  transforms), stepped as many times with random actions, no policy;
+- **network floor**: the same network passes on random tensors of the same shapes, with no
+  TorchRL around them: the actor's forward at every step (B envs), the critic's forward on
+  the batch and on its next states (GAE), then ``epochs`` x minibatches of actor and critic
+  forward and backward with an Adam step.
+
+It prints frames/s of each, the ratio training time / (env floor + network floor), and the
+projected wall time of 500 episodes. Asserts nothing.
+
+    .venv/bin/python benchmarks/train_speed.py [--agents 4] [--recipes paper covrl] [algo=mappo]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import torch
-from torchrl.collectors import Collector
-from torchrl.envs.utils import step_mdp
+from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
-from covrl.envs.malloc import keep_freed_memory
-from covrl.models import make_actor, make_critic, make_loss
-from covrl.train import make_buffer, make_train_env, ppo_update
+from covrl.models import OnInputs, make_actor, make_critic, make_loss
+from covrl.runs import start
+from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
 
 
-def split_collection(env, actor, steps: int) -> tuple[float, float]:
-    """Seconds in ``env.step`` and in the actor over ``steps`` hand-stepped steps."""
-    td = env.reset()
-    env_s = net_s = 0.0
-    with torch.no_grad():
-        for _ in range(steps):
-            t0 = time.perf_counter()
-            td = actor(td)
-            t1 = time.perf_counter()
-            td = env.step(td)
-            t2 = time.perf_counter()
-            net_s += t1 - t0
-            env_s += t2 - t1
-            td = step_mdp(td)
-    return env_s, net_s
+def inner_net(module: TensorDictModule) -> OnInputs:
+    return next(m for m in module.modules() if isinstance(m, OnInputs))
 
 
-def measure(n_agents: int, iterations: int, overrides: list[str]) -> dict:
-    cfg = compose_config("config", [f"env.n_agents={n_agents}", *overrides])
+def input_shapes(env, model_cfg) -> list[torch.Size]:
+    """Per-agent input shapes ``[N, ...]`` of ``model.inputs``."""
+    specs = env.observation_spec["agents"]
+    return [specs[k].shape[1:] for k in model_cfg.inputs]
+
+
+def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
+    """Seconds of ``iterations`` training iterations after a warm-up one."""
     torch.manual_seed(0)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, "cpu")
-    loss_module = make_loss(actor, make_critic(env, cfg.model, cfg.algo, "cpu"), env,
-                            cfg.algo, cfg.train, "cpu")
+    critic = make_critic(env, cfg.model, cfg.algo, "cpu")
+    loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
     buffer = make_buffer(batch, cfg.train, "cpu")
-    collector = Collector(env, actor, frames_per_batch=batch,
-                          total_frames=batch * (iterations + 1),
-                          auto_register_policy_transforms=False)
-    collect_s = update_s = 0.0
-    tick = time.perf_counter()
+    collector = make_collector(env, actor, batch, batch * (iterations + 1), "cpu")
+    seconds, tick = 0.0, time.perf_counter()
     for i, data in enumerate(collector):
-        collected = time.perf_counter()
         ppo_update(loss_module, optim, buffer, data, cfg.train)
         collector.update_policy_weights_()
-        done = time.perf_counter()
-        if i > 0:  # the first iteration pays for allocation and warm-up
-            collect_s += collected - tick
-            update_s += done - collected
-        tick = time.perf_counter()
+        now = time.perf_counter()
+        if i > 0:  # the first iteration compiles, allocates and warms up
+            seconds += now - tick
+        tick = now
     collector.shutdown()
-    env_s, net_s = split_collection(env, actor, cfg.env.max_steps)
-    frames = batch * iterations
-    total_s = collect_s + update_s
-    episodes_s = total_s / (iterations * cfg.train.num_envs)
+    return seconds, env, actor, critic
+
+
+def env_floor(env, steps: int) -> float:
+    """Seconds of ``steps`` steps of the training env with random actions, no policy."""
+    td = env.reset()
+    b, n = env.batch_size[0], env.base_env.n_agents
+    actions = torch.randint(0, 5, (16, b, n))
+    start = time.perf_counter()
+    for t in range(steps):
+        td = env.step_and_maybe_reset(td.set(("agents", "action"), actions[t % 16]))[1]
+    return time.perf_counter() - start
+
+
+def network_floor(cfg, env, actor, critic, iterations: int) -> float:
+    """Seconds of the networks' passes of ``iterations`` iterations on random tensors."""
+    b, t = cfg.train.num_envs, cfg.env.max_steps
+    frames = b * t
+    actor_net, critic_net = inner_net(actor), inner_net(critic)
+    shapes = input_shapes(env, cfg.model)
+    randoms = lambda lead: [torch.rand(*lead, *s) for s in shapes]  # noqa: E731
+    step_inputs, batch_inputs = randoms((b,)), randoms((frames,))
+    minibatch = min(cfg.train.minibatch_size, frames)
+    mb_inputs = randoms((minibatch,))
+    params = list(actor_net.parameters()) + list(critic_net.parameters())
+    optim = torch.optim.Adam(params, lr=cfg.train.lr)
+    start = time.perf_counter()
+    for _ in range(iterations):
+        with torch.no_grad():
+            for _ in range(t):
+                actor_net(*step_inputs)
+            critic_net(*batch_inputs)  # GAE: values of the states
+            critic_net(*batch_inputs)  # and of the next states
+        for _ in range(cfg.train.epochs * (frames // minibatch)):
+            loss = actor_net(*mb_inputs).square().mean() + critic_net(*mb_inputs).mean()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, cfg.train.max_grad_norm)
+            optim.step()
+            optim.zero_grad()
+    return time.perf_counter() - start
+
+
+def measure(recipe: str, n_agents: int, iterations: int, overrides: list[str]) -> dict:
+    cfg = compose_config("config", [f"recipe={recipe}", f"env.n_agents={n_agents}", *overrides])
+    start(cfg)  # as covrl-train does
+    train_s, env, actor, critic = time_training(cfg, iterations)
+    steps = iterations * cfg.env.max_steps
+    env_s = env_floor(env, steps)
+    net_s = network_floor(cfg, env, actor, critic, iterations)
+    frames = iterations * cfg.train.num_envs * cfg.env.max_steps
     return {
+        "recipe": recipe,
         "N": n_agents,
-        "collect fps": frames / collect_s,
-        "update fps": frames / update_s,
-        "overall fps": frames / total_s,
-        "env share of collection": env_s / (env_s + net_s),
-        "env share of wall": (collect_s * env_s / (env_s + net_s)) / total_s,
-        "500 episodes (min)": 500 * episodes_s / 60,
+        "train fps": frames / train_s,
+        "env floor fps": frames / env_s,
+        "net floor fps": frames / net_s,
+        "train / floors": train_s / (env_s + net_s),
+        "500 episodes (min)": train_s / frames * 500 * cfg.env.max_steps / 60,
+        "compiled": env.base_env.step_compiled,
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--agents", type=int, nargs="+", default=[2, 4, 6])
+    parser.add_argument("--agents", type=int, nargs="+", default=[4])
+    parser.add_argument("--recipes", nargs="+", default=["paper", "covrl"])
     parser.add_argument("--iterations", type=int, default=2,
-                        help="timed iterations per N (each: one episode in every env)")
+                        help="timed iterations (each: one episode in every env)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. algo=mappo")
     args = parser.parse_args()
-    keep_freed_memory()
-    rows = [measure(n, args.iterations, args.overrides) for n in args.agents]
-    print(f"torch threads: {torch.get_num_threads()}; overrides: {args.overrides or 'none'}")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, load average "
+          f"{os.getloadavg()[0]:.2f}; overrides: {args.overrides or 'none'}")
+    rows = [measure(r, n, args.iterations, args.overrides)
+            for r in args.recipes for n in args.agents]
     header = list(rows[0])
-    print(" | ".join(f"{h:>22}" for h in header))
+    print(" | ".join(f"{h:>18}" for h in header))
     for row in rows:
-        print(" | ".join(f"{row[h]:>22.2f}" if isinstance(row[h], float) else f"{row[h]:>22}"
+        print(" | ".join(f"{row[h]:>18.2f}" if isinstance(row[h], float) else f"{row[h]!s:>18}"
                          for h in header))
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

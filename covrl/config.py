@@ -26,11 +26,12 @@ CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
 def _env_schema() -> type:
     """``CoverageParams``'s constructor arguments as a Hydra schema (a ``grid_size`` tuple
-    becomes a ``[W, H]`` list), plus ``compile``."""
+    becomes a ``[W, H]`` list), plus ``compile`` (``auto``, ``true`` or ``false``, checked by
+    ``CoverageEnv``)."""
     hints = typing.get_type_hints(CoverageParams)
     fields = [(f.name, list[int] if f.name == "grid_size" else hints[f.name], MISSING)
               for f in dataclasses.fields(CoverageParams) if f.init]
-    return dataclasses.make_dataclass("EnvConfig", [*fields, ("compile", bool, MISSING)])
+    return dataclasses.make_dataclass("EnvConfig", [*fields, ("compile", Any, MISSING)])
 
 
 EnvConfig = _env_schema()
@@ -184,11 +185,11 @@ def compose_config(name: str = "config", overrides=(), return_hydra_config: bool
         return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)
 
 
-def env_kwargs(env_cfg) -> dict:
-    """``CoverageEnv`` keyword arguments from an ``env`` config node."""
+def env_kwargs(env_cfg, **overrides) -> dict:
+    """``CoverageEnv`` keyword arguments from an ``env`` config node, then ``overrides``."""
     kwargs = OmegaConf.to_container(env_cfg, resolve=True) if OmegaConf.is_config(env_cfg) \
         else dict(env_cfg)
-    return {**kwargs, "grid_size": tuple(kwargs["grid_size"])}
+    return {**kwargs, "grid_size": tuple(kwargs["grid_size"]), **overrides}
 
 
 def _require(ok: bool, key: str, value, allowed: str) -> None:

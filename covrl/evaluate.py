@@ -31,8 +31,8 @@ from covrl.runs import start, table1_row
 def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
     """One env per evaluation episode, so the episodes start from distinct initial
     conditions drawn from ``eval.seed``."""
-    kwargs = {**env_kwargs(env_cfg), "collision_resolution": eval_cfg.collision_resolution}
-    return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device, **kwargs)
+    return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device,
+                       **env_kwargs(env_cfg, collision_resolution=eval_cfg.collision_resolution))
 
 
 def policy_from_checkpoint(checkpoint: dict, device="cpu"):
@@ -65,7 +65,7 @@ def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=
             td = env.step(policy(td))
             nxt = td["next"]
             z = nxt["agents", "z"].flatten(2)
-            trace["z_mean"].append(z.mean(-1))
+            trace["z_mean"].append(nxt["agents", "mean_z"][..., 0])
             trace["n_clusters"].append(nxt["n_clusters"][:, 0])
             trace["lambda2"].append(nxt["lambda2"][:, 0])
             trace["collided"].append(nxt["agents", "collided"][..., 0])

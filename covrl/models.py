@@ -14,7 +14,7 @@ the actor samples only allowed moves (``MaskedCategorical``).
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictModule
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.modules import (
@@ -27,36 +27,36 @@ from torchrl.modules import (
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
-FEATURES = ("agents", "features")
 ACTION = ("agents", "action")
 MASK = ("agents", "action_mask")
 
 
-class Concat(nn.Module):
-    """Flatten each input's trailing ``dims[i]`` dimensions and concatenate them."""
+class OnInputs(nn.Module):
+    """``net`` on each agent's inputs, each flattened over its trailing ``dims[i]`` dimensions
+    and concatenated. One module, so the concatenation is not a key the collector would store
+    with every frame (the paper's observation alone is 72 MB per iteration)."""
 
-    def __init__(self, dims: list[int]):
+    def __init__(self, net: nn.Module, dims: list[int]):
         super().__init__()
-        self.dims = dims
+        self.net, self.dims = net, dims
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        return torch.cat([x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims,
-                                                                  strict=True)], -1)
+        return self.net(torch.cat([x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims,
+                                                                          strict=True)], -1))
 
 
-def _features(env, model_cfg) -> tuple[TensorDictModule, int]:
-    """The module writing ``("agents", "features") [..., N, F]`` and ``F``."""
+def _inputs(env, model_cfg) -> tuple[list, list[int], int]:
+    """The keys of ``model.inputs``, their numbers of trailing dims after ``[B, N]``, and the
+    number of features ``F`` they flatten to."""
     specs = env.observation_spec["agents"]
     missing = [k for k in model_cfg.inputs if k not in specs.keys()]
     if missing:
         raise ValueError(f"model.inputs={list(model_cfg.inputs)} is not allowed: the env "
                          f"outputs no {missing} (local_view needs env.view_radius > 0, "
                          f"coarse_view env.coarse_size > 0)")
-    shapes = [specs[k].shape[2:] for k in model_cfg.inputs]  # after [B, N]
-    module = TensorDictModule(Concat([len(s) for s in shapes]),
-                              in_keys=[("agents", k) for k in model_cfg.inputs],
-                              out_keys=[FEATURES])
-    return module, sum(s.numel() for s in shapes)
+    shapes = [specs[k].shape[2:] for k in model_cfg.inputs]
+    return ([("agents", k) for k in model_cfg.inputs], [len(s) for s in shapes],
+            sum(s.numel() for s in shapes))
 
 
 def _mlp(env, model_cfg, n_inputs: int, n_outputs: int, centralized: bool,
@@ -78,13 +78,13 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     (masked by the shield where the env has one). Deterministic exploration (evaluation)
     takes the most likely allowed action."""
     n_actions = env.full_action_spec_unbatched[ACTION].space.n
-    features, n_inputs = _features(env, model_cfg)
-    logits = TensorDictModule(
-        _mlp(env, model_cfg, n_inputs, n_actions, centralized=False, device=device),
-        in_keys=[FEATURES], out_keys=[("agents", "logits")])
+    in_keys, dims, n_inputs = _inputs(env, model_cfg)
+    mlp = _mlp(env, model_cfg, n_inputs, n_actions, centralized=False, device=device)
+    logits = TensorDictModule(OnInputs(mlp, dims), in_keys=in_keys,
+                              out_keys=[("agents", "logits")])
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
-        module=TensorDictSequential(features, logits),
+        module=logits,
         spec=env.full_action_spec_unbatched,
         in_keys={"logits": ("agents", "logits"), **({"mask": MASK} if masked else {})},
         out_keys=[ACTION],
@@ -93,16 +93,13 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     )
 
 
-def make_critic(env, model_cfg, algo_cfg, device) -> TensorDictSequential:
+def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
     """One value per agent ``[B, N, 1]``; centralised for MAPPO, local for IPPO."""
-    features, n_inputs = _features(env, model_cfg)
-    value = ValueOperator(
-        module=_mlp(env, model_cfg, n_inputs, 1, centralized=algo_cfg.centralised_critic,
-                    device=device),
-        in_keys=[FEATURES],
-        out_keys=[("agents", "state_value")],
-    )
-    return TensorDictSequential(features, value)
+    in_keys, dims, n_inputs = _inputs(env, model_cfg)
+    mlp = _mlp(env, model_cfg, n_inputs, 1, centralized=algo_cfg.centralised_critic,
+               device=device)
+    return ValueOperator(module=OnInputs(mlp, dims), in_keys=in_keys,
+                         out_keys=[("agents", "state_value")])
 
 
 def make_loss(actor, critic, env, algo_cfg, train_cfg, device):

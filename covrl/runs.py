@@ -14,16 +14,18 @@ import torch
 from omegaconf import OmegaConf
 
 from covrl.atomic import write_json_atomic
-from covrl.envs.malloc import keep_freed_memory
+from covrl.envs.malloc import keep_freed_memory, map_bytes
 
 RESULTS = "results.json"
 TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score")
 
 
 def start(cfg) -> None:
-    """What every entry point does first: tune malloc for the env's large temporaries (a
-    process-wide change, so only entry points make it) and set torch's threads."""
-    keep_freed_memory()
+    """What every entry point does first: tune malloc where the env's maps are large enough to
+    need it (a process-wide change, so only entry points make it) and set torch's threads."""
+    if "env" in cfg:
+        batch = max(cfg.train.num_envs if "train" in cfg else 1, cfg.eval.episodes)
+        keep_freed_memory(map_bytes(batch, cfg.env.n_agents, cfg.env.grid_size))
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
 

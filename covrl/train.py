@@ -34,15 +34,20 @@ from covrl.models import make_actor, make_critic, make_loss
 from covrl.runs import run_once, start
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
+MAPS = ("observation", "z", "awareness")  # the env's per-cell outputs under "agents"
 
 
 def make_train_env(cfg) -> TransformedEnv:
     """The training env: raw episode reward summed for the logs, then scaled for learning.
-    Maps the learner does not read are not kept in the rollouts."""
+    Maps the learner does not read are not kept in the rollouts (the logs read ``mean_z``).
+    ``env.compile=auto`` compiles the step at any batch size here: a training run steps the
+    same shape ``episodes * max_steps / num_envs`` times (25,000 for the paper), so the
+    seconds of compiling always pay."""
+    compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
     base = CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
-                       **env_kwargs(cfg.env))
+                       **env_kwargs(cfg.env, compile=compile_choice))
     reward = ("agents", "reward")
-    unread = ["awareness"] + ([] if "observation" in cfg.model.inputs else ["observation"])
+    unread = [k for k in MAPS if k not in cfg.model.inputs]
     return TransformedEnv(base, Compose(
         ExcludeTransform(*[("agents", k) for k in unread]),
         RewardSum(in_keys=[reward], out_keys=[("agents", "episode_reward")]),
@@ -60,12 +65,21 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
     for term in REWARD_TERMS:
         per_episode = nxt["agents", "info", term].sum(1).mean()
         metrics[f"reward_terms/{term}"] = float(per_episode)
-    metrics["awareness/mean_Z"] = float(nxt["agents", "z"].mean())
+    metrics["awareness/mean_Z"] = float(nxt["agents", "mean_z"].mean())
     metrics["connectivity/fraction_connected"] = float(nxt["connected"].float().mean())
     metrics["connectivity/xi"] = float(connectivity_score(nxt["n_clusters"][..., 0], n_agents)
                                        .mean())
     metrics["connectivity/mean_lambda2"] = float(nxt["lambda2"].mean())
     return metrics
+
+
+def make_collector(env, actor, frames_per_batch: int, total_frames: int, device) -> Collector:
+    """One episode of every env per batch. ``return_same_td``: the loop copies each batch
+    into the buffer before the next is collected, so the collector's copy of its whole batch
+    every iteration (one more rollout in memory, ~25% of collection time) is not needed."""
+    return Collector(env, actor, frames_per_batch=frames_per_batch, total_frames=total_frames,
+                     device=device, storing_device=device, return_same_td=True,
+                     auto_register_policy_transforms=False)
 
 
 def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuffer:
@@ -146,10 +160,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = cfg.train.episodes * cfg.env.max_steps
-    collector = Collector(env, actor, frames_per_batch=frames_per_batch,
-                          total_frames=max(total_frames - frames, frames_per_batch),
-                          device=device, storing_device=device,
-                          auto_register_policy_transforms=False)
+    collector = make_collector(env, actor, frames_per_batch,
+                               max(total_frames - frames, frames_per_batch), device)
     buffer = make_buffer(frames_per_batch, cfg.train, device)
     logger = make_logger(cfg, run_dir)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)

@@ -7,7 +7,8 @@ from covrl.config import compose_config
 
 # A 6 x 6 grid, 3 agents, 12-step episodes: every app runs in about a second.
 TINY_ENV = ("env.grid_size=[6,6]", "env.max_steps=12", "env.sensing_radius=1.5",
-            "env.comm_range=2", "env.n_agents=3", "eval.episodes=2", "eval.gif=false")
+            "env.comm_range=2", "env.n_agents=3", "eval.episodes=2", "eval.gif=false",
+            "env.compile=false")  # the compiled step has its own tests
 TINY_TRAIN = ("train.episodes=8", "train.num_envs=4", "train.minibatch_size=24",
               "train.epochs=2", "model.num_cells=[16,16]", "train.checkpoint_every=1")
 TINY = {"config": TINY_ENV + TINY_TRAIN, "baseline": TINY_ENV}

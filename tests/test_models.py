@@ -14,7 +14,7 @@ VIEW_INPUTS = ("model.inputs=[local_view,coarse_view]",)
 
 def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
     model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
-    env = CoverageEnv(num_envs=64, n_agents=4, shield=True, seed=0, **VIEWS)
+    env = CoverageEnv(num_envs=64, n_agents=4, shield=True, seed=0, compile=False, **VIEWS)
     actor = make_actor(env, model, "cpu")
     td = env.reset()
     assert not td["agents", "action_mask"].all()  # some moves are masked at the start
@@ -29,9 +29,14 @@ def test_inputs_are_flattened_and_concatenated(cfg_of):
     model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
     env = CoverageEnv(num_envs=3, n_agents=2, **VIEWS)
     critic = make_critic(env, model, cfg_of().algo, "cpu")
-    td = critic(env.reset())
-    assert td["agents", "features"].shape == (3, 2, 3 * 5 * 5 + 3 * 4 * 4)
+    td = env.reset()
+    keys = set(td.keys(True, True))
+    td = critic(td)
+    first = next(m for m in critic.modules() if isinstance(m, torch.nn.Linear))
+    assert first.in_features == 3 * 5 * 5 + 3 * 4 * 4
     assert td["agents", "state_value"].shape == (3, 2, 1)
+    # the concatenation is no key of its own, which the collector would store every frame
+    assert set(td.keys(True, True)) == keys | {("agents", "state_value")}
 
 
 def test_an_input_the_env_does_not_output_is_refused(cfg_of):

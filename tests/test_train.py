@@ -1,6 +1,7 @@
 """Config composition, tiny IPPO/MAPPO runs, checkpoints, resume and re-evaluation."""
 
 import dataclasses
+import inspect
 import json
 import os
 import signal
@@ -82,7 +83,8 @@ def test_library_defaults_are_the_paper_yaml(cfg_of):
     for name in fields:
         value = env_cfg[name]
         assert (tuple(value) if name == "grid_size" else value) == getattr(library, name), name
-    assert env_cfg.compile is False
+    default = inspect.signature(type(CoverageEnv).__call__).parameters["compile"].default
+    assert env_cfg.compile == default == "auto"
 
 
 def test_episodes_must_be_a_multiple_of_num_envs(tiny_cfg):

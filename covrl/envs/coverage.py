@@ -7,24 +7,36 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from covrl.envs import dynamics
+from covrl.envs import compiled, dynamics
 from covrl.envs.dynamics import REWARD_TERMS, CoverageParams, CoverageState
 from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 
 OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view")  # per agent, when asked for
 
 
-class CoverageEnv(EnvBase):
+class _TakesCompile(type(EnvBase)):
+    """Takes ``compile=`` before TorchRL's ``EnvBase`` metaclass does: that one knows only
+    bools and dicts and would compile ``step_and_maybe_reset``, leaving ``env.step`` eager."""
+
+    def __call__(cls, *args, compile="auto", **kwargs):
+        env = super().__call__(*args, **kwargs)
+        env._step_fn = compiled.choose_step(compile, env.batch_size[0], env.device)
+        return env
+
+
+class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     """N agents persistently covering a ``W x H`` grid while staying connected.
 
     One agent group ``"agents"``; batch size ``[num_envs]``. The model's parameters are the
     keyword arguments of :class:`~covrl.envs.dynamics.CoverageParams` (defaults: the paper
     preset; ``grid_size`` is ``(W, H)``), validated there and kept in ``env.params``;
-    ``docs/model.md`` is the contract. ``compile=True`` runs the step through
-    ``torch.compile`` (see :meth:`compile`).
+    ``docs/model.md`` is the contract. ``compile="auto"`` (the default) runs the step through
+    ``torch.compile`` from 64 envs on where a compiler is present, ``True`` at any batch size,
+    ``False`` never; without a compiler it runs eagerly (:mod:`covrl.envs.compiled`).
 
     Output keys: ``("agents", "observation") [B, N, 2+W*H]``, ``("agents", "z") [B, N, H, W]``
     (the normalised map Z of eq. 7, the same numbers as the observation's tail),
+    ``("agents", "mean_z") [B, N, 1]`` (its mean over the cells, what Table I averages),
     ``("agents", "position") [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness")
     [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its five terms under
     ``("agents", "info")``, ``("agents", "collided") [B, N, 1]`` (the flag of 8e),
@@ -51,17 +63,22 @@ class CoverageEnv(EnvBase):
     def n_agents(self) -> int:
         return self.params.n_agents
 
+    @property
+    def step_compiled(self) -> bool:
+        """Whether the step runs through ``torch.compile`` (False after a fallback)."""
+        fn = self._step_fn
+        return isinstance(fn, compiled.CompiledStep) and fn.fn is fn.compiled
+
     def compile(self, **kwargs) -> CoverageEnv:
         """Run the pure :func:`dynamics.step` through ``torch.compile``; ``kwargs`` go to it.
 
-        TorchRL's ``EnvBase`` takes the constructor's ``compile=`` keyword before ``__init__``
-        sees it and calls this method, which for ``EnvBase`` would compile
-        ``step_and_maybe_reset`` and leave ``step`` eager. Compiling the tensor maths alone
-        serves both, and the tensordict wiring around it has nothing to fuse. Faster at every
-        batch size measured (2.6x at B = 1, 11x at B = 1024: ``docs/performance.md``); the first
-        step of each new shape compiles (4-10 s on 2 cores, ~1 s from inductor's disk cache).
+        ``EnvBase.compile`` would compile ``step_and_maybe_reset`` and leave ``step`` eager;
+        compiling the tensor maths alone serves both, and the tensordict wiring around it has
+        nothing to fuse. Faster at every batch size measured (``docs/performance.md``); the
+        first step of each new shape compiles (4-10 s on 2 cores, ~1 s from inductor's disk
+        cache). Without a compiler the step stays eager (:func:`compiled.choose_step`).
         """
-        self._step_fn = dynamics.compiled_step(**kwargs)
+        self._step_fn = compiled.choose_step(True, self.batch_size[0], self.device, **kwargs)
         return self
 
     def rng_state(self) -> torch.Tensor:
@@ -98,6 +115,7 @@ class CoverageEnv(EnvBase):
                 **options,
                 observation=Unbounded((*agents, 2 + w * h), device=self.device),
                 z=Bounded(low=0.0, high=1.0, shape=(*agents, h, w), device=self.device),
+                mean_z=Bounded(low=0.0, high=1.0, shape=(*agents, 1), device=self.device),
                 position=Bounded(low=torch.zeros(*agents, 2, dtype=torch.long),
                                  high=torch.tensor((w - 1, h - 1)).expand(*agents, 2),
                                  shape=(*agents, 2), dtype=torch.int64, device=self.device),
@@ -188,22 +206,30 @@ class CoverageEnv(EnvBase):
         return self._tensordict(self.state, outputs)
 
     def _tensordict(self, state: CoverageState, out: dict[str, torch.Tensor]) -> TensorDict:
+        """The step's outputs as the env's tensordict. Built with ``_new_unsafe``, as TorchRL's
+        own ``GymLikeEnv`` builds its step output: every value comes from the step, on the
+        env's device with the batch dims of its spec (``check_env_specs`` in the tests), so
+        the per-value validation of ``TensorDict()`` (a third of ``env.step``'s overhead at
+        B = 64) checks nothing."""
         b, n = self.batch_size[0], self.n_agents
+        unsafe, device = TensorDict._new_unsafe, self.device
         agents = {
             "observation": out["observation"],
             "z": out["z"],
+            "mean_z": out["mean_z"].unsqueeze(-1),
             "position": state.position,
             "awareness": state.awareness,
             "collided": out["collided"].unsqueeze(-1),
-            "info": {k: out[k].unsqueeze(-1) for k in REWARD_TERMS},
+            "info": unsafe({k: out[k].unsqueeze(-1) for k in REWARD_TERMS}, batch_size=(b, n),
+                           device=device),
             **{k: out[k] for k in OPTIONAL_KEYS if k in out},
         }
         if "reward" in out:
             agents["reward"] = out["reward"].unsqueeze(-1)
         truncated = out["truncated"].unsqueeze(-1)
-        return TensorDict(
+        return unsafe(
             {
-                "agents": TensorDict(agents, batch_size=(b, n)),
+                "agents": unsafe(agents, batch_size=(b, n), device=device),
                 "lambda2": out["lambda2"].unsqueeze(-1),
                 "connected": out["connected"].unsqueeze(-1),
                 "n_clusters": out["n_clusters"].unsqueeze(-1),
@@ -212,5 +238,5 @@ class CoverageEnv(EnvBase):
                 "truncated": truncated,
             },
             batch_size=(b,),
-            device=self.device,
+            device=device,
         )

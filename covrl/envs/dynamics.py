@@ -262,11 +262,13 @@ def update_awareness(awareness, count, neighbourhood, alpha: float, beta: float)
     """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j``.
 
     Floored at float32's smallest normal number so that ``zeta > 0`` of (3) survives
-    underflow over long episodes.
+    underflow over long episodes; the decay's input is floored too, so that no product is a
+    subnormal number (a microcode assist per value on x86, which would slow every step of an
+    episode longer than ~800 steps several times over).
     """
-    decayed = (1.0 - alpha) * neighbourhood_max(awareness, neighbourhood)
     tiny = torch.finfo(awareness.dtype).tiny
-    return (decayed + beta * count).clamp_min(tiny)
+    latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / (1.0 - alpha))
+    return ((1.0 - alpha) * latest + beta * count).clamp_min(tiny)
 
 
 def update_last_visit(last_visit, count, neighbourhood, step):
@@ -347,14 +349,18 @@ def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height:
 
 def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
     """What the env reports about a state, after a step or a reset: ``observation
-    [B, N, 2+M]``, ``z [B, N, H, W]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``,
-    ``truncated [B]``, and where the options ask for them ``action_mask [B, N, 5]``
-    (:mod:`covrl.envs.shield`), ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
+    [B, N, 2+M]``, ``z [B, N, H, W]``, its sum ``z_sum`` and mean ``mean_z`` over the cells
+    ``[B, N]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``, ``truncated [B]``,
+    and where the options ask for them ``action_mask [B, N, 5]`` (:mod:`covrl.envs.shield`),
+    ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
     ``g`` is the graph on ``state.position``."""
     observation, z = observe(state.position, state.awareness, p.width, p.height)
+    z_sum = z.flatten(2).sum(-1)
     out = {
         "observation": observation,
         "z": z,
+        "z_sum": z_sum,
+        "mean_z": z_sum / (p.width * p.height),
         "lambda2": fiedler(g.adjacency, g.connected),
         "connected": g.connected,
         "n_clusters": n_clusters(g.reach),
@@ -417,7 +423,7 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
 
     new = CoverageState(position, awareness, last_visit, state.z_sum, k)
     out = outputs(new, g, p)
-    z_sum = out["z"].flatten(2).sum(-1)
+    z_sum = out["z_sum"]
     if p.reward == "team":
         gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k, p.h_T)
     else:

@@ -1,10 +1,14 @@
 """Keep glibc from returning large freed blocks to the OS on every step.
 
-Each step allocates and frees a few tensors of ``B * N * H * W`` floats. glibc serves blocks
-over ``M_MMAP_THRESHOLD`` with ``mmap`` and unmaps them on free, so every step pays for fresh,
-zeroed pages. Turning ``mmap`` off for the heap and raising the trim threshold keeps those
-pages mapped; ``benchmarks/env_throughput.py`` measures the gain (it sets
-``COVRL_NO_MALLOC_TUNING=1`` in a child process to get the untuned baseline). A no-op off glibc.
+Each step allocates and frees a few tensors of ``B * N * H * W`` floats. glibc serves a block
+over its mmap threshold with ``mmap`` and unmaps it on free, so every step pays for fresh,
+zeroed pages. The threshold rises by itself to the largest block freed so far, but not above
+:data:`MMAP_THRESHOLD_MAX`, so only maps of at least that size pay on every step; for them
+:func:`keep_freed_memory` turns ``mmap`` off for the heap and raises the trim threshold, which
+keeps those pages mapped. Freed memory then stays with the process, which raises its peak
+resident memory, so smaller runs (training at ``B = 10``) are better left to glibc.
+``benchmarks/env_throughput.py`` measures the gain (it sets ``COVRL_NO_MALLOC_TUNING=1`` in a
+child process to get the untuned baseline). A no-op off glibc.
 """
 
 from __future__ import annotations
@@ -16,11 +20,25 @@ import os
 
 M_TRIM_THRESHOLD = -1
 M_MMAP_MAX = -4
+MMAP_THRESHOLD_MAX = 32 * 2**20  # glibc's DEFAULT_MMAP_THRESHOLD_MAX on 64-bit
+
+
+def map_bytes(num_envs: int, n_agents: int, grid_size) -> int:
+    """Bytes of one float32 map of the step, ``[B, N, H, W]``."""
+    w, h = grid_size
+    return 4 * num_envs * n_agents * w * h
+
+
+def keep_freed_memory(step_map_bytes: int | None = None) -> bool:
+    """Tune glibc's malloc (once per process) if one map of the step is at least
+    :data:`MMAP_THRESHOLD_MAX` bytes, or unconditionally with None; True if it took effect."""
+    if step_map_bytes is not None and step_map_bytes < MMAP_THRESHOLD_MAX:
+        return False
+    return _tune()
 
 
 @functools.cache
-def keep_freed_memory() -> bool:
-    """Tune glibc's malloc once per process; True if it took effect."""
+def _tune() -> bool:
     if os.environ.get("COVRL_NO_MALLOC_TUNING") == "1":
         return False
     name = ctypes.util.find_library("c")

@@ -143,6 +143,21 @@ def test_awareness_is_floored_above_zero():
     assert (new > 0).all() and new.min().item() == torch.finfo(torch.float32).tiny
 
 
+def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
+    """At the floor the decay neither underflows into subnormal numbers (slow on x86) nor
+    leaves the floor; a sensed cell then gets beta on top of the (tiny) decayed value."""
+    tiny = torch.finfo(torch.float32).tiny
+    zeta, none = torch.full((1, 1, 2, 2), 0.01), torch.zeros(1, 1, 2, 2)
+    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    for _ in range(1000):
+        zeta = dyn.update_awareness(zeta, none, me, alpha=0.1, beta=1.0)
+        assert zeta.min().item() >= tiny
+    assert torch.all(zeta == tiny)  # 0.01 * 0.9^1000 is far below the floor
+    count = torch.tensor([[[[1.0, 0.0], [2.0, 0.0]]]])
+    sensed = dyn.update_awareness(zeta, count, me, alpha=0.1, beta=1.0)
+    assert sensed.flatten().tolist() == [1.0, tiny, 2.0, tiny]
+
+
 def test_last_visit_eq4_and_exploration_flags():
     never = torch.full((1, 2, 3, 4), dyn.NEVER, dtype=torch.int32)
     never[0, 1, 2, 3] = 7  # agent 1 saw the far corner at k = 7
@@ -242,6 +257,8 @@ def test_observation_is_own_position_then_own_z():
     assert obs[0, 0, :2].tolist() == [1.0, 0.0] and obs[0, 1, :2].tolist() == [0.0, 1.0]
     assert torch.equal(obs[0, :, 2:], dyn.normalise(s1.awareness).flatten(2)[0])
     assert torch.equal(out["z"], dyn.normalise(s1.awareness))  # the same Z, unsliced
+    torch.testing.assert_close(out["mean_z"], out["z"].flatten(2).mean(-1))
+    assert torch.equal(out["z_sum"], out["z"].flatten(2).sum(-1))
 
 
 def test_reset_outputs_match_a_step_that_changes_nothing_of_the_graph():

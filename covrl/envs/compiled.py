@@ -1,0 +1,103 @@
+"""Choosing the step a ``CoverageEnv`` runs: :func:`dynamics.step` compiled or as is.
+
+``CoverageEnv(compile="auto")``, the default, compiles where it pays and where it can:
+from :data:`AUTO_MIN_ENVS` envs on, when ``torch.compile`` has a backend for the device (a C++
+compiler on CPU, Triton on CUDA). ``compile=True`` compiles at any batch size, ``False`` never.
+Whichever is asked, a missing compiler or a failed compilation falls back to the eager step
+with one log line; nothing fails for want of a compiler. The first call of each shape
+compiles and says how long it took; inductor keeps the result in its on-disk cache, so a
+later process with the same shape loads it in about a second (``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+
+import torch
+
+from covrl.envs import dynamics
+
+# At B = 64 the compiled step saves ~4 ms a step (30x30, N = 4) and compiling costs ~7 s:
+# it pays back within four 500-step episodes. Below, a one-off evaluation would not gain.
+AUTO_MIN_ENVS = 64
+COMPILE_CHOICES = ("auto", True, False)
+
+logger = logging.getLogger(__name__)
+
+
+def announce(message: str) -> None:
+    """One line for the user: through ``logging`` where the application configured it (the
+    Hydra apps do), else on stderr, since a library's INFO record would go nowhere."""
+    if logger.hasHandlers():
+        logger.info(message)
+    else:
+        print(f"covrl: {message}", file=sys.stderr)
+
+
+def missing_backend(device: torch.device) -> str | None:
+    """Why ``torch.compile`` cannot build kernels for ``device``, or None if it can."""
+    if device.type == "cuda":
+        from torch.utils._triton import has_triton
+
+        return None if has_triton() else "Triton is not installed"
+    if device.type != "cpu":
+        return f"inductor has no backend for {device.type!r}"
+    try:
+        from torch._inductor.cpp_builder import get_cpp_compiler
+
+        get_cpp_compiler()
+    except Exception as error:  # inductor raises its own types when no compiler is found
+        return f"no working C++ compiler ({type(error).__name__}: {error})"
+    return None
+
+
+def wants_compile(compile, num_envs: int) -> bool:
+    """Whether ``compile`` (one of :data:`COMPILE_CHOICES`) asks to compile at ``num_envs``."""
+    if compile not in COMPILE_CHOICES or not isinstance(compile, (bool, str)):
+        raise ValueError(f"compile={compile!r} is not allowed: compile must be one of "
+                         f"{COMPILE_CHOICES} ('auto': from {AUTO_MIN_ENVS} envs on)")
+    return num_envs >= AUTO_MIN_ENVS if compile == "auto" else compile
+
+
+def choose_step(compile, num_envs: int, device: torch.device, **compile_kwargs):
+    """The step function for ``CoverageEnv(num_envs, compile=compile)`` on ``device``."""
+    if not wants_compile(compile, num_envs):
+        return dynamics.step
+    reason = missing_backend(device)
+    if reason is not None:
+        announce(f"running the step eagerly: torch.compile cannot run on {device} ({reason})")
+        return dynamics.step
+    return CompiledStep(**compile_kwargs)
+
+
+class CompiledStep:
+    """:func:`dynamics.compiled_step`, which times the first call of each state shape (the
+    compilation) and falls back to :func:`dynamics.step` if compiling fails."""
+
+    def __init__(self, **compile_kwargs):
+        self.compiled = dynamics.compiled_step(**compile_kwargs)
+        self.fn = self.compiled
+        self.shapes: set[torch.Size] = set()
+
+    def __call__(self, state: dynamics.CoverageState, action: torch.Tensor,
+                 p: dynamics.CoverageParams):
+        shape = state.awareness.shape
+        if shape in self.shapes or self.fn is not self.compiled:
+            return self.fn(state, action, p)
+        start = time.perf_counter()
+        try:
+            out = self.compiled(state, action, p)
+        except Exception as error:  # a compiler's failure has many types; eager re-raises a bug
+            first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            announce(f"compiling the step failed ({type(error).__name__}: {first_line}); "
+                     f"running it eagerly")
+            self.fn = dynamics.step
+            return self.fn(state, action, p)
+        self.shapes.add(shape)
+        b, n, h, w = shape
+        announce(f"compiled the step for B={b}, N={n}, {w}x{h} in "
+                 f"{time.perf_counter() - start:.1f} s (once per shape; inductor's disk cache "
+                 f"makes later runs ~1 s)")
+        return out
