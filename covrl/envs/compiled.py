@@ -6,7 +6,7 @@ compiler on CPU, Triton on CUDA). ``compile=True`` compiles at any batch size, `
 Whichever is asked, a missing compiler or a failed compilation falls back to the eager step
 with one log line; nothing fails for want of a compiler. The first call of each shape
 compiles and says how long it took; inductor keeps the result in its on-disk cache, so a
-later process with the same shape loads it in about a second (``docs/performance.md``).
+later process with the same shape loads it in 2-3 s (``docs/performance.md``).
 """
 
 from __future__ import annotations
@@ -99,5 +99,5 @@ class CompiledStep:
         b, n, h, w = shape
         announce(f"compiled the step for B={b}, N={n}, {w}x{h} in "
                  f"{time.perf_counter() - start:.1f} s (once per shape; inductor's disk cache "
-                 f"makes later runs ~1 s)")
+                 f"makes later runs 2-3 s)")
         return out

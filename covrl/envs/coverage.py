@@ -75,7 +75,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         ``EnvBase.compile`` would compile ``step_and_maybe_reset`` and leave ``step`` eager;
         compiling the tensor maths alone serves both, and the tensordict wiring around it has
         nothing to fuse. Faster at every batch size measured (``docs/performance.md``); the
-        first step of each new shape compiles (4-10 s on 2 cores, ~1 s from inductor's disk
+        first step of each new shape compiles (3-18 s on 2 cores, 2-3 s from inductor's disk
         cache). Without a compiler the step stays eager (:func:`compiled.choose_step`).
         """
         self._step_fn = compiled.choose_step(True, self.batch_size[0], self.device, **kwargs)
