@@ -81,12 +81,15 @@ class PureStep:
 
 
 class EnvStep:
-    """``env.step`` on one tensordict whose action is replaced before each call."""
+    """``env.step`` on one tensordict whose action is replaced before each call. Its
+    ``"next"`` is dropped first, as ``step_mdp`` drops it in a rollout or a collector: a
+    ``"next"`` already there is merged into the new one, ~75 us of key walking at B = 64."""
 
     def __init__(self, env: CoverageEnv, actions: torch.Tensor):
         self.env, self.td, self.actions = env, env.reset(), itertools.cycle(actions)
 
     def __call__(self):
+        self.td.pop("next", None)
         self.td.set(("agents", "action"), next(self.actions))
         self.env.step(self.td)
 

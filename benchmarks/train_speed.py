@@ -11,6 +11,9 @@ iteration) and, in the same run, two floors:
   the batch and on its next states (GAE), then ``epochs`` x minibatches of actor and critic
   forward and backward with an Adam step.
 
+Each floor is the fastest of three repeats; the training is timed once, over
+``--iterations`` iterations.
+
 It prints frames/s of each, the ratio training time / (env floor + network floor), and the
 projected wall time of 500 episodes. Asserts nothing.
 
@@ -30,6 +33,8 @@ from covrl.config import compose_config
 from covrl.models import OnInputs, make_actor, make_critic, make_loss
 from covrl.runs import start
 from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
+
+FLOOR_REPEATS = 3
 
 
 def inner_net(module: TensorDictModule) -> OnInputs:
@@ -109,8 +114,9 @@ def measure(recipe: str, n_agents: int, iterations: int, overrides: list[str]) -
     start(cfg)  # as covrl-train does
     train_s, env, actor, critic = time_training(cfg, iterations)
     steps = iterations * cfg.env.max_steps
-    env_s = env_floor(env, steps)
-    net_s = network_floor(cfg, env, actor, critic, iterations)
+    # a floor is the best case: the fastest of a few repeats
+    env_s = min(env_floor(env, steps) for _ in range(FLOOR_REPEATS))
+    net_s = min(network_floor(cfg, env, actor, critic, iterations) for _ in range(FLOOR_REPEATS))
     frames = iterations * cfg.train.num_envs * cfg.env.max_steps
     return {
         "recipe": recipe,

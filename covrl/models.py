@@ -41,8 +41,9 @@ class OnInputs(nn.Module):
         self.net, self.dims = net, dims
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims,
-                                                                          strict=True)], -1))
+        flat = [x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims, strict=True)]
+        # one input needs no copy (cat would make one of the paper's 902 floats per agent)
+        return self.net(flat[0] if len(flat) == 1 else torch.cat(flat, -1))
 
 
 def _inputs(env, model_cfg) -> tuple[list, list[int], int]:

@@ -23,6 +23,7 @@ from covrl.envs import dynamics
 # it pays back within four 500-step episodes. Below, a one-off evaluation would not gain.
 AUTO_MIN_ENVS = 64
 COMPILE_CHOICES = ("auto", True, False)
+QUIET_SECONDS = 0.1  # a first call this fast compiled nothing: nothing to announce
 
 logger = logging.getLogger(__name__)
 
@@ -96,8 +97,9 @@ class CompiledStep:
             self.fn = dynamics.step
             return self.fn(state, action, p)
         self.shapes.add(shape)
-        b, n, h, w = shape
-        announce(f"compiled the step for B={b}, N={n}, {w}x{h} in "
-                 f"{time.perf_counter() - start:.1f} s (once per shape; inductor's disk cache "
-                 f"makes later runs 2-3 s)")
+        seconds = time.perf_counter() - start
+        if seconds >= QUIET_SECONDS:  # else dynamo had this graph already, in this process
+            b, n, h, w = shape
+            announce(f"compiled the step for B={b}, N={n}, {w}x{h} in {seconds:.1f} s (once "
+                     f"per shape; inductor's disk cache makes later runs 2-3 s)")
         return out

@@ -76,6 +76,7 @@ def test_a_failed_compilation_falls_back_to_the_eager_step(monkeypatch, caplog):
 
 def test_the_first_call_says_how_long_it_compiled(caplog):
     """Through logging where the application configured it (pytest's caplog does)."""
+    torch._dynamo.reset()  # a graph another test compiled would make the first call instant
     step = compiled.CompiledStep()
     env = CoverageEnv(num_envs=2, seed=0, **SMALL)
     env.reset()
