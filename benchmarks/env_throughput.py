@@ -15,9 +15,11 @@ For each grid, number of agents N and batch size B it times, per step of all B e
   awareness state in, the observation out): ``dst.copy_(src)`` with ``src`` and ``dst`` each
   of ``awareness.nbytes + observation.nbytes`` bytes.
 
-Every time is the median over repeats of a block of calls, after warm-up. It prints tables,
-ratios and the issue's targets as PASS / MISS; it asserts nothing. The effect of the malloc
-tuning of :mod:`covrl.envs.malloc` is measured in a child process with it turned off.
+Every time is the median over rounds that time one block of calls of every path in turn,
+after warm-up, so that a slow spell of the (shared) machine falls on all paths alike. It
+prints tables, ratios and the issue's targets as PASS / MISS; it asserts nothing. The effect
+of the malloc tuning of :mod:`covrl.envs.malloc` is measured in a child process with it
+turned off.
 
     .venv/bin/python benchmarks/env_throughput.py           # the full grid
     .venv/bin/python benchmarks/env_throughput.py --quick   # 30x30, N = 4, B in {1, 64, 1024}
@@ -55,18 +57,24 @@ COLLECTOR_BYTES = 2**29  # the most memory one collector batch may take
 N_ACTIONS = 16  # distinct random action sets, cycled
 
 
-def per_call(fn, min_time: float, repeats: int) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` blocks of at least ``min_time``."""
-    start = time.perf_counter()
-    fn()
-    calls = max(1, math.ceil(min_time / max(time.perf_counter() - start, 1e-9)))
-    blocks = []
-    for _ in range(repeats):
+def interleaved(calls: dict, min_time: float, repeats: int) -> dict[str, float]:
+    """Median seconds per unit of each ``name -> (fn, units per call)``, over ``repeats``
+    rounds that time one block (of at least ``min_time``) of every ``fn`` in turn, so that a
+    slow spell of this shared machine falls on every path of the round alike."""
+    sizes = {}
+    for name, (fn, _) in calls.items():
+        fn()  # warm-up
         start = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        blocks.append((time.perf_counter() - start) / calls)
-    return statistics.median(blocks)
+        fn()
+        sizes[name] = max(1, math.ceil(min_time / max(time.perf_counter() - start, 1e-9)))
+    blocks = {name: [] for name in calls}
+    for _ in range(repeats):
+        for name, (fn, units) in calls.items():
+            start = time.perf_counter()
+            for _ in range(sizes[name]):
+                fn()
+            blocks[name].append((time.perf_counter() - start) / (sizes[name] * units))
+    return {name: statistics.median(b) for name, b in blocks.items()}
 
 
 class PureStep:
@@ -102,9 +110,9 @@ class RandomMoves(nn.Module):
         return torch.randint(0, 5, position.shape[:-1], device=position.device)
 
 
-def collector_step(env: CoverageEnv, batch: int, repeats: int) -> float:
-    """Seconds per env step (of all B envs) of the training's collector on ``env``, keeping
-    the keys training keeps, with a random policy."""
+def collector_batches(env: CoverageEnv, batch: int):
+    """``(next batch, steps per batch)`` of the training's collector on ``env``, keeping the
+    keys training keeps, with a random policy."""
     w, h = env.params.grid_size
     # the observation, in the step's input and its "next", per step of B envs
     bytes_per_step = 4 * batch * env.n_agents * (h * w + 2) * 2
@@ -112,34 +120,28 @@ def collector_step(env: CoverageEnv, batch: int, repeats: int) -> float:
     kept = TransformedEnv(env, ExcludeTransform(("agents", "z"), ("agents", "awareness")))
     policy = TensorDictModule(RandomMoves(), in_keys=[("agents", "position")],
                               out_keys=[("agents", "action")])
-    collector = make_collector(kept, policy, batch * steps, batch * steps * (repeats + 2),
-                               env.device)
-    times, start = [], time.perf_counter()
-    for i, _ in enumerate(collector):
-        now = time.perf_counter()
-        if i >= 2:  # the first batches include the reset and the buffers' allocation
-            times.append((now - start) / steps)
-        start = now
-    collector.shutdown()
-    return statistics.median(times)
+    collector = make_collector(kept, policy, batch * steps, -1, env.device)
+    batches = iter(collector)
+    next(batches)  # the first batch includes the reset and the buffers' allocation
+    return (lambda: next(batches)), steps, collector
 
 
-def reference_step(env: CoverageEnv, actions: torch.Tensor, batch: int, min_time: float,
-                   repeats: int) -> float:
-    """Seconds per step of ``batch`` envs, extrapolated from :data:`REFERENCE_BATCH` envs."""
+def reference_call(env: CoverageEnv, actions: torch.Tensor, batch: int):
+    """``(one step of REFERENCE_BATCH envs, the fraction of B that is)``: the reference loop's
+    cost is linear in B, so it is timed on a few envs and extrapolated."""
     b = min(batch, REFERENCE_BATCH)
     ref = ReferenceCoverage(env.params, env.state.position[:b].numpy())
     action = itertools.cycle(actions[:, :b].numpy())
-    return per_call(lambda: ref.step(next(action)), min_time, repeats) / b * batch
+    return (lambda: ref.step(next(action))), b / batch
 
 
-def floor_copy(env: CoverageEnv, min_time: float, repeats: int) -> float:
-    """Seconds of one copy of the bytes a step must read (awareness) and write (observation)."""
+def floor_call(env: CoverageEnv):
+    """One copy of the bytes a step must read (awareness) and write (observation)."""
     w, h = env.params.grid_size
     b, n = env.batch_size[0], env.n_agents
     floats = b * n * h * w + b * n * (2 + h * w)
     src, dst = torch.rand(floats), torch.empty(floats)
-    return per_call(lambda: dst.copy_(src), min_time, repeats)
+    return lambda: dst.copy_(src)
 
 
 def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
@@ -151,27 +153,30 @@ def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
     actions = torch.randint(0, 5, (N_ACTIONS, batch, n_agents), generator=g)
     eager, compiled = CoverageEnv(**config, compile=False), CoverageEnv(**config, compile=True)
     eager.reset()
-    out = {"floor": floor_copy(eager, min_time, repeats)}
+    out, calls, collector = {}, {"floor": (floor_call(eager), 1)}, None
     if "pure eager" in paths:
-        out["pure eager"] = per_call(PureStep(dynamics.step, eager, actions), min_time, repeats)
+        calls["pure eager"] = (PureStep(dynamics.step, eager, actions), 1)
     if paths & {"pure compiled", "env compiled", "collector"}:
-        step_fn = dynamics.compiled_step()
-        first = PureStep(step_fn, eager, actions)
+        first = PureStep(dynamics.compiled_step(), eager, actions)
         start = time.perf_counter()
         first()
         out["compile s"] = time.perf_counter() - start
         if "pure compiled" in paths:
-            out["pure compiled"] = per_call(first, min_time, repeats)
+            calls["pure compiled"] = (first, 1)
     if "env default" in paths:
-        out["env default"] = per_call(EnvStep(CoverageEnv(**config), actions), min_time, repeats)
+        calls["env default"] = (EnvStep(CoverageEnv(**config), actions), 1)
     if "env eager" in paths:
-        out["env eager"] = per_call(EnvStep(eager, actions), min_time, repeats)
+        calls["env eager"] = (EnvStep(eager, actions), 1)
     if "env compiled" in paths:
-        out["env compiled"] = per_call(EnvStep(compiled, actions), min_time, repeats)
+        calls["env compiled"] = (EnvStep(compiled, actions), 1)
     if "collector" in paths:
-        out["collector"] = collector_step(compiled, batch, repeats)
+        fn, steps, collector = collector_batches(compiled, batch)
+        calls["collector"] = (fn, steps)
     if "reference" in paths:
-        out["reference"] = reference_step(eager, actions, batch, min_time, repeats)
+        calls["reference"] = reference_call(eager, actions, batch)
+    out.update(interleaved(calls, min_time, repeats))
+    if collector is not None:
+        collector.shutdown()
     return out
 
 

@@ -123,6 +123,36 @@ def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
 
+def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
+    """The maps the model does not read and the actor's input concatenation are no keys of the
+    collected batch, and the collector hands out one batch, refilled each iteration."""
+    from covrl.models import make_actor
+    from covrl.train import make_collector, make_train_env
+
+    cfg = tiny_cfg()
+    env = make_train_env(cfg)
+    actor = make_actor(env, cfg.model, "cpu")
+    frames = cfg.train.num_envs * cfg.env.max_steps
+    collector = make_collector(env, actor, frames, 2 * frames, "cpu")
+    batches, positions = [], []
+    for data in collector:
+        batches.append(data)
+        positions.append(data["agents", "position"].clone())
+    collector.shutdown()
+    keys = set(batches[0].keys(True, True))
+    for key in ("z", "awareness", "features"):
+        assert ("agents", key) not in keys and ("next", "agents", key) not in keys
+    assert ("agents", "observation") in keys and ("next", "agents", "mean_z") in keys
+    assert batches[0] is batches[1] and not torch.equal(positions[0], positions[1])
+
+
+def test_training_compiles_its_env_under_auto(tiny_cfg):
+    from covrl.train import make_train_env
+
+    assert make_train_env(tiny_cfg("env.compile=auto")).base_env.step_compiled
+    assert not make_train_env(tiny_cfg("env.compile=false")).base_env.step_compiled
+
+
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     cfg = tiny_cfg(f"algo={algo}")
