@@ -2,7 +2,7 @@
 
 Both algorithms use the same decentralised actors (each agent acts on its own observation,
 section III-B-2). The critic of IPPO sees its own agent's observation; the critic of MAPPO
-sees every agent's observation (``MultiAgentMLP(centralized=True)``). That flag,
+sees every agent's observation (``AgentMLP(centralized=True)``). That flag,
 ``algo.centralised_critic``, is the whole difference.
 
 What an agent observes is ``model.inputs``: keys under ``"agents"``, flattened per agent and
@@ -17,13 +17,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torch.distributions import Categorical
-from torchrl.modules import (
-    MaskedCategorical,
-    MultiAgentMLP,
-    PopArtValueNorm,
-    ProbabilisticActor,
-    ValueOperator,
-)
+from torchrl.modules import MaskedCategorical, PopArtValueNorm, ProbabilisticActor, ValueOperator
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
@@ -60,18 +54,54 @@ def _inputs(env, model_cfg) -> tuple[list, list[int], int]:
             sum(s.numel() for s in shapes))
 
 
+class AgentMLP(nn.Module):
+    """One MLP per agent, or one for all (``share_params``), on ``[..., N, F]`` inputs, out
+    ``[..., N, n_outputs]``; ``centralized``: each agent's MLP reads every agent's inputs.
+
+    What TorchRL's ``MultiAgentMLP`` computes, without its ``vmap`` and
+    ``TensorDict.to_module`` on every call: those cost the paper's four 902-256-256 actors
+    0.96 ms a call at the training's B = 10 (0.32 ms here) and 47 ms a minibatch forward and
+    backward (32 ms here), ``docs/performance.md``. Per-agent layers are one batched matmul
+    over weights ``[N, in, out]``; shared layers one matmul over all agents. Initialised as
+    ``nn.Linear`` is: weights and biases uniform in +-1/sqrt(fan_in).
+    """
+
+    def __init__(self, n_inputs: int, n_outputs: int, n_agents: int, centralized: bool,
+                 share_params: bool, num_cells: list[int], activation: type[nn.Module],
+                 device=None):
+        super().__init__()
+        self.n_agents = n_agents
+        self.centralized = centralized
+        sizes = [n_inputs * n_agents if centralized else n_inputs, *num_cells, n_outputs]
+        groups = 1 if share_params else n_agents
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            bound = fan_in ** -0.5
+            for params, shape in ((self.weights, (groups, fan_in, fan_out)),
+                                  (self.biases, (groups, 1, fan_out))):
+                params.append(nn.Parameter(torch.empty(shape, device=device)
+                                           .uniform_(-bound, bound)))
+        self.activation = activation()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead, (n, f) = x.shape[:-2], x.shape[-2:]
+        x = x.reshape(-1, n, f)  # [L, N, F]
+        # [1, L, N*F]: one input for every agent's MLP; or [N, L, F]: each agent its own
+        h = x.flatten(1).unsqueeze(0) if self.centralized else x.transpose(0, 1)
+        if self.weights[0].shape[0] == 1 and h.shape[0] > 1:
+            h = h.reshape(1, -1, f)  # one shared MLP: all agents in one matmul
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(b, h, w) if h.shape[0] == w.shape[0] else torch.matmul(h, w) + b
+            if k < len(self.weights) - 1:
+                h = self.activation(h)
+        h = h.reshape(-1, x.shape[0], h.shape[-1]).transpose(0, 1)  # [L, N or 1, out]
+        return h.expand(-1, self.n_agents, -1).reshape(*lead, self.n_agents, h.shape[-1])
+
+
 def _mlp(env, model_cfg, n_inputs: int, n_outputs: int, centralized: bool,
-         device) -> MultiAgentMLP:
-    return MultiAgentMLP(
-        n_agent_inputs=n_inputs,
-        n_agent_outputs=n_outputs,
-        n_agents=env.n_agents,
-        centralized=centralized,
-        share_params=model_cfg.share_params,
-        num_cells=list(model_cfg.num_cells),
-        activation_class=ACTIVATIONS[model_cfg.activation],
-        device=device,
-    )
+         device) -> AgentMLP:
+    return AgentMLP(n_inputs, n_outputs, env.n_agents, centralized, model_cfg.share_params,
+                    list(model_cfg.num_cells), ACTIVATIONS[model_cfg.activation], device)
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:

@@ -5,7 +5,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.envs import CoverageEnv
-from covrl.models import make_actor, make_critic
+from covrl.models import AgentMLP, make_actor, make_critic
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
              coarse_size=4)
@@ -32,8 +32,8 @@ def test_inputs_are_flattened_and_concatenated(cfg_of):
     td = env.reset()
     keys = set(td.keys(True, True))
     td = critic(td)
-    first = next(m for m in critic.modules() if isinstance(m, torch.nn.Linear))
-    assert first.in_features == 3 * 5 * 5 + 3 * 4 * 4
+    first = next(m for m in critic.modules() if isinstance(m, AgentMLP)).weights[0]
+    assert first.shape[-2] == 3 * 5 * 5 + 3 * 4 * 4  # [groups, in, out]
     assert td["agents", "state_value"].shape == (3, 2, 1)
     # the concatenation is no key of its own, which the collector would store every frame
     assert set(td.keys(True, True)) == keys | {("agents", "state_value")}
@@ -56,3 +56,37 @@ def test_the_shared_view_actor_has_the_same_weights_for_any_n(cfg_of):
     env = CoverageEnv(num_envs=2, n_agents=5, shield=True, seed=0, **VIEWS)
     with torch.no_grad():
         assert large(env.reset())["agents", "action"].shape == (2, 5)
+
+
+def reference_mlp(mlp: AgentMLP, group: int, x: torch.Tensor) -> torch.Tensor:
+    """Network ``group`` of ``mlp`` applied to one input vector ``x``, written out."""
+    for k, (w, b) in enumerate(zip(mlp.weights, mlp.biases, strict=True)):
+        x = x @ w[group] + b[group, 0]
+        x = torch.relu(x) if k < len(mlp.weights) - 1 else x
+    return x
+
+
+@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("centralized", [False, True])
+def test_agent_mlp_is_one_network_per_agent_or_one_for_all(share, centralized):
+    torch.manual_seed(0)
+    n, f = 3, 5
+    mlp = AgentMLP(f, 2, n, centralized, share, [7, 6], torch.nn.ReLU)
+    assert mlp.weights[0].shape == (1 if share else n, n * f if centralized else f, 7)
+    x = torch.randn(4, 2, n, f)  # two leading batch dims
+    out = mlp(x)
+    assert out.shape == (4, 2, n, 2)
+    for i in range(n):
+        seen = x.flatten(-2) if centralized else x[..., i, :]
+        expected = reference_mlp(mlp, 0 if share else i, seen)
+        torch.testing.assert_close(out[..., i, :], expected, rtol=1e-5, atol=1e-6)
+
+
+def test_agent_mlp_initialises_like_nn_linear():
+    torch.manual_seed(0)
+    mlp = AgentMLP(400, 5, 4, False, False, [256], torch.nn.ReLU)
+    for w, b, fan_in in zip(mlp.weights, mlp.biases, (400, 256), strict=True):
+        bound = fan_in ** -0.5
+        assert w.abs().max() <= bound and b.abs().max() <= bound
+        assert w.std().item() == pytest.approx(bound / 3 ** 0.5, rel=0.05)  # uniform's std
+    assert not torch.equal(mlp.weights[0][0], mlp.weights[0][1])  # each agent its own draw

@@ -169,8 +169,8 @@ def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     initial = make_actor(make_train_env(fresh), fresh.model, "cpu").state_dict()
     changed = [not torch.equal(initial[k], v) for k, v in saved["actor"].items()]
     assert any(changed)
-    critic_inputs = [v.shape[-1] for k, v in saved["loss_module"].items()
-                     if "critic_network_params" in k and k.endswith("0.weight")]
+    critic_inputs = [v.shape[-2] for k, v in saved["loss_module"].items()
+                     if "critic_network_params" in k and k.endswith("weights.0")]
     obs = 2 + 6 * 6
     assert critic_inputs and critic_inputs[0] == (3 * obs if algo == "mappo" else obs)
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))
