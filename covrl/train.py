@@ -76,7 +76,7 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
 def make_collector(env, actor, frames_per_batch: int, total_frames: int, device) -> Collector:
     """One episode of every env per batch. ``return_same_td``: the loop copies each batch
     into the buffer before the next is collected, so the collector's copy of its whole batch
-    every iteration (one more rollout in memory, ~25% of collection time) is not needed."""
+    every iteration (one more rollout in memory, ~20% of collection time) is not needed."""
     return Collector(env, actor, frames_per_batch=frames_per_batch, total_frames=total_frames,
                      device=device, storing_device=device, return_same_td=True,
                      auto_register_policy_transforms=False)
