@@ -37,6 +37,17 @@ def _env_schema() -> type:
 EnvConfig = _env_schema()
 
 
+def _env_overrides_schema() -> type:
+    """The same fields, each ``None`` unless given: what ``covrl-evaluate`` changes of a
+    checkpoint's env (``env.n_agents=6``); a misspelt key still fails."""
+    fields = [(f.name, f.type | None, dataclasses.field(default=None))
+              for f in dataclasses.fields(EnvConfig)]
+    return dataclasses.make_dataclass("EnvOverrides", fields)
+
+
+EnvOverrides = _env_overrides_schema()
+
+
 @dataclass
 class AlgoConfig:
     """IPPO and MAPPO differ only in what the critic sees."""
@@ -115,6 +126,7 @@ class EvaluateConfig(RunConfig):
     checkpoint: str = MISSING
     eval: EvalConfig = MISSING
     output: str | None = MISSING
+    env: EnvOverrides = dataclasses.field(default_factory=EnvOverrides)
 
 
 @dataclass

@@ -2,7 +2,9 @@
 argmax actions; Table I metrics and a few more. Any module that reads the env's tensordict
 and writes ``("agents", "action")`` can be scored, learned or not.
 
-``covrl-evaluate checkpoint=<path>`` re-scores a saved policy without retraining.
+``covrl-evaluate checkpoint=<path>`` re-scores a saved policy without retraining;
+``covrl-evaluate checkpoint=<path> env.n_agents=6`` runs it with other env values (a policy
+with shared parameters trained on N agents, run on M).
 """
 
 from __future__ import annotations
@@ -35,13 +37,30 @@ def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
                        **env_kwargs(env_cfg, collision_resolution=eval_cfg.collision_resolution))
 
 
-def policy_from_checkpoint(checkpoint: dict, device="cpu"):
+def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     """The saved actor, rebuilt from the saved config on ``device``; returns
-    ``(actor, run_cfg)``."""
+    ``(actor, run_cfg)``. ``env_overrides`` (e.g. ``{"n_agents": 6}``) change the env it is
+    built for, and ``run_cfg.env`` with them: a policy trained on N agents run on M. Raises
+    a ``ValueError`` saying why when the saved weights do not fit that env."""
     cfg = OmegaConf.create(checkpoint["config"])
+    trained = dict(cfg.env)
+    cfg.env = OmegaConf.merge(cfg.env, dict(env_overrides or {}))
     probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
     actor = make_actor(probe, cfg.model, device)
-    actor.load_state_dict(checkpoint["actor"])
+    saved, built = checkpoint["actor"], actor.state_dict()
+    misfit = [k for k in built if k not in saved or saved[k].shape != built[k].shape]
+    if misfit:
+        changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})
+                   if trained.get(k) != cfg.env[k]}
+        per_agent = not cfg.model.share_params and cfg.env.n_agents != trained["n_agents"]
+        why = (f"its actor has one network per agent (model.share_params=false), for "
+               f"{trained['n_agents']} agents; train with model.share_params=true (as "
+               f"recipe=covrl does) for weights that do not depend on N" if per_agent else
+               f"its weights are shaped for the inputs of the env it was trained on "
+               f"(model.inputs={list(cfg.model.inputs)}), which these env values change")
+        raise ValueError(f"the checkpoint's policy cannot run with env {changed}: {why} "
+                         f"(mismatched: {misfit[:3]})")
+    actor.load_state_dict(saved)
     return actor.eval(), cfg
 
 
@@ -135,10 +154,13 @@ config_module.register()
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
     start(cfg)
-    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint), cfg.device)
+    overrides = {k: v for k, v in OmegaConf.to_container(cfg.env).items() if v is not None}
+    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint), cfg.device,
+                                             overrides)
     out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
     result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
-    result["checkpoint"] = str(cfg.checkpoint)
+    result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
+                  config={"env": OmegaConf.to_container(run_cfg.env)})
     write_json_atomic(out / "evaluation.json", result)
     print(table1_row(result))
     print(f"wrote {out / 'evaluation.json'}")

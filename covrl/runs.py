@@ -23,7 +23,7 @@ TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_scor
 def start(cfg) -> None:
     """What every entry point does first: tune malloc where the env's maps are large enough to
     need it (a process-wide change, so only entry points make it) and set torch's threads."""
-    if "env" in cfg:
+    if "env" in cfg and "checkpoint" not in cfg:  # covrl-evaluate's env: overrides only
         batch = max(cfg.train.num_envs if "train" in cfg else 1, cfg.eval.episodes)
         keep_freed_memory(map_bytes(batch, cfg.env.n_agents, cfg.env.grid_size))
     if cfg.threads:

@@ -239,3 +239,33 @@ def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
                    capture_output=True)
     written = json.loads((out / "evaluation.json").read_text())
     assert written["mean_awareness"] == pytest.approx(original["mean_awareness"])
+
+
+def test_a_shared_policy_trained_on_n_runs_on_m(tmp_path, tiny_cfg):
+    """Trained with 3 agents, evaluated with 2 and 5 (the CLI: env.n_agents=M)."""
+    train(tiny_cfg("model.share_params=true", "env.shield=true"), tmp_path)
+    saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
+    for m in (2, 5):
+        policy, run_cfg = policy_from_checkpoint(saved, env_overrides={"n_agents": m})
+        assert run_cfg.env.n_agents == m
+        result = evaluate(policy, run_cfg.env, run_cfg.eval, progress=False)
+        assert len(result["per_episode"]["best_agent"]) == run_cfg.eval.episodes
+        assert result["connectivity_score"] == 100.0  # the shield holds at any N
+    out = tmp_path / "m4"
+    subprocess.run([sys.executable, "-m", "covrl.evaluate",
+                    f"checkpoint={tmp_path / 'checkpoints/last.pt'}", f"output={out}",
+                    "env.n_agents=4", "eval.gif=false", "threads=1",
+                    f"hydra.run.dir={tmp_path / 'hydra'}"], check=True, capture_output=True)
+    written = json.loads((out / "evaluation.json").read_text())
+    assert written["env_overrides"] == {"n_agents": 4}
+    assert written["config"]["env"]["n_agents"] == 4
+
+
+def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cfg):
+    train(tiny_cfg(), tmp_path)  # model.share_params=false: one network per agent
+    saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
+    with pytest.raises(ValueError, match=r"n_agents.*3 -> 5.*one network per agent.*"
+                                         r"share_params=true"):
+        policy_from_checkpoint(saved, env_overrides={"n_agents": 5})
+    with pytest.raises(ValueError, match=r"grid_size.*shaped for the inputs"):
+        policy_from_checkpoint(saved, env_overrides={"grid_size": [7, 7]})

@@ -6,6 +6,7 @@ defaults:
 
 checkpoint: ???           # path to a checkpoint written by covrl-train (checkpoints/last.pt)
 output: null              # folder for evaluation.json; null: the run dir of the checkpoint
+# env.<key>=<value> overrides the checkpoint's env, e.g. env.n_agents=6 (train on N, run on M)
 
 hydra:
   run:
