@@ -160,7 +160,8 @@ def main(cfg: DictConfig) -> None:
     out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
     result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
     result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
-                  config={"env": OmegaConf.to_container(run_cfg.env)})
+                  trained_env=load_checkpoint(cfg.checkpoint)["config"]["env"],
+                  recipe=run_cfg.recipe, config=OmegaConf.to_container(run_cfg))
     write_json_atomic(out / "evaluation.json", result)
     print(table1_row(result))
     print(f"wrote {out / 'evaluation.json'}")

@@ -1,8 +1,9 @@
 """Copy finished runs into the repository in a compact form: ``results.json`` and the logged
 scalars as one ``scalars.csv`` (a column per tag, a row per iteration, 5 significant digits),
-never checkpoints, maps or GIFs. ``covrl-report`` reads both. The per-step awareness curves
-(what Fig. 6 plots, most of a results.json) are kept, rounded to 3 decimals, only with
-``--curves``.
+never checkpoints, maps or GIFs, and the ``evaluation.json`` of each ``covrl-evaluate`` of a
+run written into a folder of the run (``<run>/on_M6/``). ``covrl-report`` reads them all.
+The per-step awareness curves (what Fig. 6 plots, most of a results.json) are kept, rounded
+to 3 decimals, only with ``--curves``.
 
     .venv/bin/python experiments/export_runs.py multirun/learning docs/results/runs/learning
     .venv/bin/python experiments/export_runs.py multirun/table1 docs/results/runs/table1 --curves
@@ -44,6 +45,10 @@ def export(src: Path, dest: Path, curves: bool = False) -> int:
         out = dest / done.parent.name
         out.mkdir(parents=True, exist_ok=True)
         (out / "results.json").write_text(json.dumps(compact(json.loads(done.read_text()), curves)))
+        for again in sorted(done.parent.glob("*/evaluation.json")):  # covrl-evaluate's
+            (out / again.parent.name).mkdir(exist_ok=True)
+            (out / again.parent.name / "evaluation.json").write_text(
+                json.dumps(compact(json.loads(again.read_text()), curves)))
         header, rows = scalars(done.parent)
         if rows:
             with open(out / "scalars.csv", "w", newline="") as f:

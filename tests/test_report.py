@@ -253,3 +253,33 @@ def test_recipes_are_reported_apart_and_the_formation_baseline_is_known(tmp_path
     table = report.table1_markdown(groups, {})
     assert row_cells(table, "| 4 | 5 | 15 | covrl IPPO, recipe=covrl |")[7] == "**0.7000 ± 0.0000**"
     assert "| formation (baseline) |" in table
+
+
+def make_transfer(root: Path, name: str, m: int, seed: int, mean_awareness, xi, n=4):
+    """An evaluation.json of a policy trained on ``n`` agents, evaluated on ``m``."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    env = {"n_agents": m, "sensing_radius": 5.0, "comm_range": 15.0, "grid_size": [5, 4]}
+    result = {"per_episode": {"mean_awareness": mean_awareness, "connectivity_score": xi},
+              "env_overrides": {"n_agents": m}, "trained_env": {**env, "n_agents": n},
+              "recipe": "covrl",
+              "config": {"env": env, "algo": {"name": "ippo"}, "train": {"seed": seed}}}
+    (folder / "evaluation.json").write_text(json.dumps(result))
+
+
+def test_the_transfer_table_puts_a_policy_at_each_m_beside_the_baselines(tmp_path):
+    root = tmp_path / "gen"
+    for seed in (0, 1):
+        make_transfer(root, f"s{seed}/on_M2", 2, seed, [0.4, 0.6], [100.0, 100.0])
+        make_transfer(root, f"s{seed}/on_M6", 6, seed, [0.7, 0.9], [100.0, 90.0])
+    make_run(root, "greedy_M2", "greedy", (2, 5.0, 15.0), training=False,
+             mean_awareness=[0.3, 0.3, 0.3], connectivity_score=[50.0, 50.0, 50.0])
+    written = report.write_report([root], tmp_path / "out", log=lambda *_: None)
+    assert tmp_path / "out" / "transfer.md" in written
+    table = (tmp_path / "out" / "transfer.md").read_text()
+    assert "| policy | σ (m) | R (m) | M = 2 | M = 6 |" in table
+    assert row_cells(table, "| covrl IPPO, recipe=covrl, trained on N = 4 (2 seeds)") == [
+        "covrl IPPO, recipe=covrl, trained on N = 4 (2 seeds)", "5", "15", "0.500 / 100.0",
+        "0.800 / 95.0"]
+    assert row_cells(table, "| greedy (baseline)") == ["greedy (baseline)", "5", "15",
+                                                       "0.300 / 50.0", "—"]
