@@ -24,12 +24,23 @@ from covrl.envs.dynamics import CoverageParams
 CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
 
+def _schema_type(name: str, hint):
+    """The Hydra type of a ``CoverageParams`` field: ``grid_size`` is a ``[W, H]`` list, and a
+    number-or-one-per-agent (``float | tuple``, a union OmegaConf cannot type) is ``Any``,
+    checked by ``CoverageParams``."""
+    if name == "grid_size":
+        return list[int]
+    if any(typing.get_origin(arg) is tuple for arg in typing.get_args(hint)):
+        return Any
+    return hint
+
+
 def _env_schema() -> type:
     """``CoverageParams``'s constructor arguments as a Hydra schema (a ``grid_size`` tuple
     becomes a ``[W, H]`` list), plus ``compile`` (``auto``, ``true`` or ``false``, checked by
     ``CoverageEnv``)."""
     hints = typing.get_type_hints(CoverageParams)
-    fields = [(f.name, list[int] if f.name == "grid_size" else hints[f.name], MISSING)
+    fields = [(f.name, _schema_type(f.name, hints[f.name]), MISSING)
               for f in dataclasses.fields(CoverageParams) if f.init]
     return dataclasses.make_dataclass("EnvConfig", [*fields, ("compile", Any, MISSING)])
 

@@ -84,6 +84,15 @@ EXTRAS = (Column("connected_fraction", "steps connected (fraction)", 4),
 Config = tuple[int, float, float]  # (N, sigma in m, R in m)
 
 
+def config_of(env: dict, source: Path) -> Config:
+    """A run's ``(N, sigma, R)``; the tables group runs by one sigma per team."""
+    sigma = env["sensing_radius"]
+    if isinstance(sigma, list):
+        raise SystemExit(f"covrl-report: {source} has one sensing radius per agent "
+                         f"({sigma}); the report's tables group runs by a single sigma")
+    return int(env["n_agents"]), float(sigma), float(env["comm_range"])
+
+
 @dataclass(frozen=True)
 class Run:
     """One results.json and the folder it lies in."""
@@ -117,11 +126,8 @@ def find_runs(dirs: Iterable[Path]) -> list[Run]:
                 continue
             seen.add(folder)
             result = json.loads(file.read_text())
-            env = result["config"]["env"]
-            method = run_method(result)
-            config = (int(env["n_agents"]), float(env["sensing_radius"]),
-                      float(env["comm_range"]))
-            runs.append(Run(folder, method, config, result))
+            runs.append(Run(folder, run_method(result), config_of(result["config"]["env"], file),
+                            result))
     return runs
 
 
@@ -141,9 +147,7 @@ def find_transfers(dirs: Iterable[Path]) -> list[Run]:
             result = json.loads(file.read_text())
             if "n_agents" not in result.get("env_overrides", {}):
                 continue
-            env = result["config"]["env"]
-            config = (int(env["n_agents"]), float(env["sensing_radius"]),
-                      float(env["comm_range"]))
+            config = config_of(result["config"]["env"], file)
             runs.append(Run(file.parent.resolve(), run_method(result), config, result))
     return runs
 

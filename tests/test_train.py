@@ -269,3 +269,12 @@ def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cf
         policy_from_checkpoint(saved, env_overrides={"n_agents": 5})
     with pytest.raises(ValueError, match=r"grid_size.*shaped for the inputs"):
         policy_from_checkpoint(saved, env_overrides={"grid_size": [7, 7]})
+
+
+def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):
+    """sigma_i and beta_i as lists on the command line (Hydra), through to the results."""
+    cfg = tiny_cfg("env.sensing_radius=[1.0,1.5,2.0]", "env.beta=[1.0,0.5,2.0]")
+    result = train(cfg, tmp_path)
+    assert result["config"]["env"]["sensing_radius"] == [1.0, 1.5, 2.0]
+    with pytest.raises(ValueError, match=r"sensing_radius.*list of n_agents=3"):
+        train(tiny_cfg("env.sensing_radius=[1.0,1.5]"), tmp_path / "bad")

@@ -47,7 +47,7 @@ class FormationBaseline(TensorDictModuleBase):
         self.out_keys = [("agents", "action")]
         self.width, self.height, self.comm_d2 = p.width, p.height, p.comm_d2
         n = p.n_agents
-        sigma = max(1, int(p.sensing_radius / p.cell_size))
+        sigma = max(1, int(min(p.sensing_radii) / p.cell_size))  # the smallest disk
         spacing = max(1, min(2 * sigma, math.isqrt(p.comm_d2) - 2))
         while n > 1 and spacing > 1 and (n - 1) * spacing > p.width - 2:
             spacing -= 1  # the row must fit with room for two lanes

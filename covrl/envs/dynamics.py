@@ -49,10 +49,10 @@ class CoverageParams:
     n_agents: int = 4                          # N
     grid_size: tuple[int, int] = (30, 30)      # (W, H) cells
     cell_size: float = 1.0                     # mu, metres
-    sensing_radius: float = 5.0                # sigma, metres (2)
+    sensing_radius: float | tuple[float, ...] = 5.0  # sigma, or sigma_i per agent, metres (2)
     comm_range: float = 15.0                   # R, metres (section II-A)
     alpha: float = 0.1                         # decay (1)
-    beta: float = 1.0                          # sensing strength (2)
+    beta: float | tuple[float, ...] = 1.0      # sensing strength, or beta_i per agent (2)
     zeta0: float = 0.01                        # initial awareness (1)
     max_steps: int = 500                       # episode length
     collision_resolution: bool = True          # the NE/SW pass of section III-B-1
@@ -72,7 +72,9 @@ class CoverageParams:
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
     width: int = field(init=False)
     height: int = field(init=False)
-    sense_d2: int = field(init=False)
+    sensing_radii: tuple[float, ...] = field(init=False)  # sigma_i, one per agent
+    betas: tuple[float, ...] = field(init=False)          # beta_i, one per agent
+    sense_d2: tuple[int, ...] = field(init=False)         # sigma_i in squared cells
     comm_d2: int = field(init=False)
     collision_d2: int = field(init=False)
 
@@ -84,8 +86,9 @@ class CoverageParams:
         _require(w * h < 2**22, "grid_size", self.grid_size, "(W, H) with W * H < 4194304 cells")
         _require(1 <= self.n_agents <= w * h, "n_agents", self.n_agents,
                  f"between 1 and the number of cells ({w * h})")
-        for name in ("cell_size", "sensing_radius", "beta", "zeta0", "max_steps"):
+        for name in ("cell_size", "zeta0", "max_steps"):
             _require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        per_agent = {name: self._per_agent(name) for name in ("sensing_radius", "beta")}
         _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
         _require(0 < self.alpha < 1, "alpha", self.alpha, "in the open interval (0, 1)")
         _require(self.init in INITS, "init", self.init, f"one of {INITS}")
@@ -105,11 +108,28 @@ class CoverageParams:
             _require(getattr(self, name) >= 0, name, getattr(self, name),
                      ">= 0 (the sign of each term is in eq. 8)")
         derived = dict(grid_size=(int(w), int(h)), width=int(w), height=int(h),
-                       sense_d2=max_sq_cells(self.sensing_radius, self.cell_size),
+                       sensing_radii=per_agent["sensing_radius"], betas=per_agent["beta"],
+                       sense_d2=tuple(max_sq_cells(r, self.cell_size)
+                                      for r in per_agent["sensing_radius"]),
                        comm_d2=max_sq_cells(self.comm_range, self.cell_size),
                        collision_d2=max_sq_cells(collision_distance, self.cell_size))
         for name, value in derived.items():
             object.__setattr__(self, name, value)
+
+
+    def _per_agent(self, name: str) -> tuple[float, ...]:
+        """One positive value per agent from a number or a list of ``n_agents`` numbers (a
+        list is stored as a tuple, so that the parameters stay hashable)."""
+        value = getattr(self, name)
+        if isinstance(value, (list, tuple)):
+            _require(len(value) == self.n_agents, name, value,
+                     f"a number or a list of n_agents={self.n_agents} numbers")
+            values = tuple(float(v) for v in value)
+            object.__setattr__(self, name, values)
+        else:
+            values = (float(value),) * self.n_agents
+        _require(min(values) > 0, name, value, "> 0 (every entry of a list)")
+        return values
 
 
 class CoverageState(NamedTuple):
@@ -211,8 +231,9 @@ def fiedler(adjacency: torch.Tensor, connected: torch.Tensor) -> torch.Tensor:
     return torch.where(connected, lambda2, torch.zeros_like(lambda2))
 
 
-def sense(position: torch.Tensor, width: int, height: int, sense_d2: int) -> torch.Tensor:
-    """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta where True.
+def sense(position: torch.Tensor, width: int, height: int, sense_d2) -> torch.Tensor:
+    """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta_i where True.
+    ``sense_d2``: each agent's squared radius in cells, ``N`` ints.
 
     Works on flat cells with float coordinates: a fused kernel then runs one vector loop
     over all ``M`` cells instead of a masked tail on every row. Exact for ``M < 2**22``,
@@ -224,7 +245,8 @@ def sense(position: torch.Tensor, width: int, height: int, sense_d2: int) -> tor
     pos = position.float()
     dx = x - pos[..., 0, None]  # [B, N, M]
     dy = y - pos[..., 1, None]
-    return (dx * dx + dy * dy <= sense_d2).unflatten(-1, (height, width))
+    radius2 = torch.tensor(sense_d2, device=position.device, dtype=torch.float32)
+    return (dx * dx + dy * dy <= radius2.view(-1, 1)).unflatten(-1, (height, width))
 
 
 def _links(neighbourhood: torch.Tensor, extra: int):
@@ -250,16 +272,20 @@ def neighbourhood_max(values: torch.Tensor, neighbourhood: torch.Tensor) -> torc
     return out
 
 
-def sensing_count(sensed: torch.Tensor, neighbourhood: torch.Tensor) -> torch.Tensor:
-    """Number of agents of each closed neighbourhood sensing each cell ``[B, N, H, W]``."""
-    count = sensed.float()
+def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> torch.Tensor:
+    """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l,
+    ``[B, N, H, W]``; ``betas``: one strength per agent, ``N`` floats."""
+    strength = torch.tensor(betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
+    gain = torch.where(sensed, strength, 0.0)
     for offset, linked in _links(neighbourhood, sensed.dim() - 2):
-        count = count + (linked & sensed.roll(-offset, 1)).float()
-    return count
+        gain = gain + torch.where(linked & sensed.roll(-offset, 1), strength.roll(-offset, 0),
+                                  0.0)
+    return gain
 
 
-def update_awareness(awareness, count, neighbourhood, alpha: float, beta: float):
-    """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j``.
+def update_awareness(awareness, gain, neighbourhood, alpha: float):
+    """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j`` (``gain``, from
+    :func:`sensing_gain`).
 
     Floored at float32's smallest normal number so that ``zeta > 0`` of (3) survives
     underflow over long episodes; the decay's input is floored too, so that no product is a
@@ -268,14 +294,14 @@ def update_awareness(awareness, count, neighbourhood, alpha: float, beta: float)
     """
     tiny = torch.finfo(awareness.dtype).tiny
     latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / (1.0 - alpha))
-    return ((1.0 - alpha) * latest + beta * count).clamp_min(tiny)
+    return ((1.0 - alpha) * latest + gain).clamp_min(tiny)
 
 
-def update_last_visit(last_visit, count, neighbourhood, step):
-    """Eq. (4): ``k`` where some j in N_i senses the cell now, else the neighbourhood's
-    latest record. ``step``: [B], the new time index k."""
+def update_last_visit(last_visit, gain, neighbourhood, step):
+    """Eq. (4): ``k`` where some j in N_i senses the cell now (``gain > 0``: every beta_j is
+    positive), else the neighbourhood's latest record. ``step``: [B], the new time index k."""
     now = step.to(last_visit.dtype).view(-1, 1, 1, 1)
-    return torch.where(count > 0, now, neighbourhood_max(last_visit, neighbourhood))
+    return torch.where(gain > 0, now, neighbourhood_max(last_visit, neighbourhood))
 
 
 def _tenth_root_coefficients(degree: int = 7) -> tuple[float, ...]:
@@ -417,9 +443,9 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
         neighbourhood = g.adjacency | ~off_diagonal(p.n_agents, position.device)
 
     sensed = sense(position, p.width, p.height, p.sense_d2)
-    count = sensing_count(sensed, neighbourhood)
-    awareness = update_awareness(state.awareness, count, neighbourhood, p.alpha, p.beta)
-    last_visit = update_last_visit(state.last_visit, count, neighbourhood, k)
+    gain = sensing_gain(sensed, neighbourhood, p.betas)
+    awareness = update_awareness(state.awareness, gain, neighbourhood, p.alpha)
+    last_visit = update_last_visit(state.last_visit, gain, neighbourhood, k)
 
     new = CoverageState(position, awareness, last_visit, state.z_sum, k)
     out = outputs(new, g, p)

@@ -33,9 +33,9 @@ class ReferenceCoverage:
             return np.where(zeta <= 1, zeta / (1 + zeta**10) ** 0.1,
                             1 / (1 + zeta ** -10.0) ** 0.1)
 
-    def _sensed(self, q):
+    def _sensed(self, q, i):
         xs, ys = self.cells
-        return (xs - q[0]) ** 2 + (ys - q[1]) ** 2 <= self.p.sense_d2
+        return (xs - q[0]) ** 2 + (ys - q[1]) ** 2 <= self.p.sense_d2[i]
 
     def _components(self, adj):
         n = len(adj)
@@ -91,7 +91,7 @@ class ReferenceCoverage:
                 hood = [[label[i] == label[j] for j in range(n)] for i in range(n)]
             else:
                 hood = [[i == j or adj[i][j] for j in range(n)] for i in range(n)]
-            sensed = [self._sensed(pos[i]) for i in range(n)]
+            sensed = [self._sensed(pos[i], i) for i in range(n)]
             old_zeta, old_tau = self.zeta[e].copy(), self.tau[e].copy()
             z_old = self.normalise(old_zeta)
             out = {k_: np.zeros(n) for k_ in
@@ -99,7 +99,7 @@ class ReferenceCoverage:
             for i in range(n):
                 members = [j for j in range(n) if hood[i][j]]
                 zmax = np.max([old_zeta[j] for j in members], axis=0)
-                gain = np.sum([p.beta * sensed[j] for j in members], axis=0)
+                gain = np.sum([p.betas[j] * sensed[j] for j in members], axis=0)
                 self.zeta[e, i] = np.maximum((1 - p.alpha) * zmax + gain,
                                              np.finfo(np.float32).tiny)
                 any_sensed = np.any([sensed[j] for j in members], axis=0)

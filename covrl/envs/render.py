@@ -38,7 +38,7 @@ class FrameRenderer:
     """One reusable figure for the frames of one env. Use as a context manager, or call
     :meth:`close`.
 
-    ``env`` gives the geometry: ``grid_size``, ``cell_size``, ``sensing_radius``, ``n_agents``
+    ``env`` gives the geometry: ``grid_size``, ``cell_size``, ``sensing_radii``, ``n_agents``
     and ``params.comm_d2`` (links are decided exactly as in :func:`dynamics.graph`).
     """
 
@@ -49,7 +49,7 @@ class FrameRenderer:
         self.comm_d2 = env.params.comm_d2
         self.fig, self.ax = self._layout()
         self.canvas = FigureCanvasAgg(self.fig)
-        self._make_artists(env.params.sensing_radius)
+        self._make_artists(env.params.sensing_radii)
 
     def _layout(self):
         longer = max(self.width, self.height)
@@ -65,7 +65,7 @@ class FrameRenderer:
                                  map_h / fig_h))
         return fig, ax
 
-    def _make_artists(self, sensing_radius: float) -> None:
+    def _make_artists(self, sensing_radii: tuple[float, ...]) -> None:
         ax, w, h, mu = self.ax, self.width, self.height, self.mu
         self.image = ax.imshow(np.zeros((h, w)), origin="lower", extent=(0, w * mu, 0, h * mu),
                                cmap=AWARENESS_CMAP, vmin=0.0, vmax=1.0,
@@ -76,9 +76,9 @@ class FrameRenderer:
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        self.disks = [ax.add_patch(Circle((0, 0), sensing_radius, fill=False, lw=1.2,
+        self.disks = [ax.add_patch(Circle((0, 0), radius, fill=False, lw=1.2,
                                           ls="--", ec=SENSING_COLOUR, zorder=2))
-                      for _ in range(self.n_agents)]
+                      for radius in sensing_radii]
         self.links = ax.add_collection(LineCollection([], linewidths=2.5, zorder=3))
         self.markers = ax.scatter(np.zeros(self.n_agents), np.zeros(self.n_agents), s=150,
                                   c="black", edgecolors="white", linewidths=1.0, zorder=4)

@@ -70,4 +70,5 @@ def test_cli_writes_results_and_skips_when_they_exist(tmp_path, tiny_overrides):
 def test_multirun_subdir_names_baseline_and_configuration(cfg_of):
     cfg = cfg_of("baseline=random", "env.n_agents=6", "env.sensing_radius=7",
                  "env.comm_range=5", name="baseline", return_hydra_config=True)
-    assert cfg.hydra.sweep.subdir == "random_N6_s7.0_R5.0"
+    # sigma as typed (it may be a list, one per agent, so the schema does not make it a float)
+    assert cfg.hydra.sweep.subdir == "random_N6_s7_R5.0"

@@ -52,6 +52,8 @@ CONFIGS = [
          cell_size=0.5, alpha=0.3, beta=2.0),
     dict(n_agents=5, grid_size=(4, 3), sensing_radius=1.0, comm_range=0.0, init="uniform",
          collision_distance=1.5),
+    dict(n_agents=3, grid_size=(9, 7), sensing_radius=[1.0, 2.5, 0.5], beta=[1.0, 0.4, 2.5],
+         comm_range=4.0),  # a heterogeneous team: sigma_i and beta_i of (2)
 ]
 
 

@@ -28,7 +28,7 @@ def params(**kw):
 def test_params_derive_cell_counts_from_metres():
     p = params(cell_size=0.5, sensing_radius=1.2, comm_range=2.0, collision_distance=None)
     assert (p.width, p.height) == (4, 3)
-    assert (p.sense_d2, p.comm_d2, p.collision_d2) == (5, 16, 1)  # 2.4, 4 and 1 cells
+    assert (p.sense_d2, p.comm_d2, p.collision_d2) == ((5,) * p.n_agents, 16, 1)  # 2.4, 4, 1
 
 
 def test_max_sq_cells_is_exact_at_the_disk_edge():
@@ -112,34 +112,57 @@ def test_sensing_disk_eq2():
     assert dyn.sense(pos((2, 1)), 4, 3, sense_d2=0)[0, 0].sum() == 1
 
 
+def test_per_agent_sensing_radii_give_each_agent_its_own_disk():
+    """sigma_i of (2): agent 0 senses one cell around it, agent 1 only its own cell."""
+    mask = dyn.sense(pos((0, 0), (2, 1)), 4, 3, sense_d2=(1, 0))[0]
+    assert mask[0].int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]
+    assert mask[1].int().tolist() == [[0, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]]
+    p = params(n_agents=2, cell_size=1.0, sensing_radius=[1.0, 2.5], beta=[1.0, 0.5])
+    assert p.sensing_radius == (1.0, 2.5) and p.sense_d2 == (1, 6) and p.betas == (1.0, 0.5)
+    assert hash(p) == hash(params(n_agents=2, cell_size=1.0, sensing_radius=(1.0, 2.5),
+                                  beta=(1.0, 0.5)))
+    scalar = params(n_agents=2, cell_size=1.0, sensing_radius=2.5, beta=0.5)
+    assert scalar.sense_d2 == (6, 6) and scalar.betas == (0.5, 0.5)
+
+
+@pytest.mark.parametrize(("name", "value", "match"), [
+    ("sensing_radius", [1.0], "list of n_agents=2"), ("beta", [1.0, 0.0], "> 0"),
+    ("sensing_radius", -1.0, "> 0")])
+def test_per_agent_values_are_checked(name, value, match):
+    with pytest.raises(ValueError, match=match):
+        params(n_agents=2, **{name: value})
+
+
 def test_awareness_eq1_without_and_with_a_neighbour():
     zeta = torch.full((1, 2, 3, 4), 0.01)
     zeta[0, 1, 2, 3] = 0.5  # only agent 1 knows this cell well
     sensed = dyn.sense(pos((0, 0), (1, 0)), 4, 3, sense_d2=0)  # each senses its own cell
     alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    count = dyn.sensing_count(sensed, alone)
-    new = dyn.update_awareness(zeta, count, alone, alpha=0.1, beta=1.0)
+    gain = dyn.sensing_gain(sensed, alone, (1.0, 1.0))
+    new = dyn.update_awareness(zeta, gain, alone, alpha=0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.9 * 0.01 + 1)
     assert new[0, 0, 0, 1].item() == pytest.approx(0.009)  # agent 1's cell, unshared
     assert new[0, 0, 2, 3].item() == pytest.approx(0.009)
     assert new[0, 1, 2, 3].item() == pytest.approx(0.45)
     linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    count = dyn.sensing_count(sensed, linked)
-    new = dyn.update_awareness(zeta, count, linked, alpha=0.1, beta=1.0)
+    gain = dyn.sensing_gain(sensed, linked, (1.0, 1.0))
+    new = dyn.update_awareness(zeta, gain, linked, alpha=0.1)
     for i in range(2):  # both maps: both sensed cells, and the max over the pair
         assert new[0, i, 0, 0].item() == pytest.approx(1.009)
         assert new[0, i, 0, 1].item() == pytest.approx(1.009)
         assert new[0, i, 2, 3].item() == pytest.approx(0.45)
     both = dyn.sense(pos((0, 0), (0, 0)), 4, 3, sense_d2=0)
-    new = dyn.update_awareness(zeta, dyn.sensing_count(both, linked), linked, 0.1, 2.0)
+    new = dyn.update_awareness(zeta, dyn.sensing_gain(both, linked, (2.0, 2.0)), linked, 0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.009 + 2 * 2.0)  # sum over N_i
+    new = dyn.update_awareness(zeta, dyn.sensing_gain(both, linked, (2.0, 0.5)), linked, 0.1)
+    assert new[0, 1, 0, 0].item() == pytest.approx(0.009 + 2.0 + 0.5)  # each its own beta_j
 
 
 def test_awareness_is_floored_above_zero():
     zeta = torch.full((1, 1, 2, 2), 1e-37)
     none = torch.zeros(1, 1, 2, 2)
     me = torch.ones(1, 1, 1, dtype=torch.bool)
-    new = dyn.update_awareness(zeta, none, me, alpha=0.999, beta=1.0)
+    new = dyn.update_awareness(zeta, none, me, alpha=0.999)
     assert (new > 0).all() and new.min().item() == torch.finfo(torch.float32).tiny
 
 
@@ -150,11 +173,11 @@ def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
     zeta, none = torch.full((1, 1, 2, 2), 0.01), torch.zeros(1, 1, 2, 2)
     me = torch.ones(1, 1, 1, dtype=torch.bool)
     for _ in range(1000):
-        zeta = dyn.update_awareness(zeta, none, me, alpha=0.1, beta=1.0)
+        zeta = dyn.update_awareness(zeta, none, me, alpha=0.1)
         assert zeta.min().item() >= tiny
     assert torch.all(zeta == tiny)  # 0.01 * 0.9^1000 is far below the floor
     count = torch.tensor([[[[1.0, 0.0], [2.0, 0.0]]]])
-    sensed = dyn.update_awareness(zeta, count, me, alpha=0.1, beta=1.0)
+    sensed = dyn.update_awareness(zeta, count, me, alpha=0.1)
     assert sensed.flatten().tolist() == [1.0, tiny, 2.0, tiny]
 
 
@@ -164,12 +187,14 @@ def test_last_visit_eq4_and_exploration_flags():
     sensed = dyn.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
     step = torch.tensor([9])
     linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    new = dyn.update_last_visit(never, dyn.sensing_count(sensed, linked), linked, step)
+    new = dyn.update_last_visit(never, dyn.sensing_gain(sensed, linked, (1.0, 1.0)), linked,
+                                step)
     assert new[0, 0, 0, 0] == 9 and new[0, 0, 0, 3] == 9  # a neighbour's visit counts
     assert new[0, 0, 2, 3] == 7  # record shared over the link
     assert new[0, 0, 1, 1] == dyn.NEVER
     alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    new = dyn.update_last_visit(never, dyn.sensing_count(sensed, alone), alone, step)
+    new = dyn.update_last_visit(never, dyn.sensing_gain(sensed, alone, (1.0, 1.0)), alone,
+                                step)
     assert new[0, 0, 0, 3] == dyn.NEVER and new[0, 0, 2, 3] == dyn.NEVER
     # e: own sensing of a cell whose record is <= k - h_T
     last = torch.full((1, 1, 3, 4), dyn.NEVER, dtype=torch.int32)
