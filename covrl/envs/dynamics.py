@@ -51,7 +51,7 @@ class CoverageParams:
     cell_size: float = 1.0                     # mu, metres
     sensing_radius: float | tuple[float, ...] = 5.0  # sigma, or sigma_i per agent, metres (2)
     comm_range: float = 15.0                   # R, metres (section II-A)
-    alpha: float = 0.1                         # decay (1)
+    alpha: float | tuple[tuple[float, ...], ...] | str = 0.1  # decay, or alpha_l per cell (1)
     beta: float | tuple[float, ...] = 1.0      # sensing strength, or beta_i per agent (2)
     zeta0: float = 0.01                        # initial awareness (1)
     max_steps: int = 500                       # episode length
@@ -90,7 +90,7 @@ class CoverageParams:
             _require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         per_agent = {name: self._per_agent(name) for name in ("sensing_radius", "beta")}
         _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
-        _require(0 < self.alpha < 1, "alpha", self.alpha, "in the open interval (0, 1)")
+        self._decay_map()
         _require(self.init in INITS, "init", self.init, f"one of {INITS}")
         _require(self.consensus in CONSENSUS, "consensus", self.consensus, f"one of {CONSENSUS}")
         _require(self.reward in REWARDS, "reward", self.reward, f"one of {REWARDS}")
@@ -116,6 +116,28 @@ class CoverageParams:
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
+
+    def _decay_map(self) -> None:
+        """``alpha`` as a number, or one per cell: an ``[H][W]`` nested list (row ``y``) or the
+        path of a ``.npy`` file holding one, stored as a tuple of rows (hashable)."""
+        alpha = self.alpha
+        if isinstance(alpha, str):
+            try:
+                alpha = np.load(alpha, allow_pickle=False)
+            except (OSError, ValueError) as error:
+                raise ValueError(f"alpha={self.alpha!r} is not allowed: a path must name a "
+                                 f".npy file of an [H, W] array ({error})") from error
+        if isinstance(alpha, (int, float)):
+            _require(0 < alpha < 1, "alpha", alpha, "in the open interval (0, 1)")
+            return
+        cells = np.asarray(alpha, dtype=np.float64)
+        w, h = self.grid_size
+        _require(cells.shape == (h, w), "alpha", f"an array of shape {cells.shape}",
+                 f"a number or one value per cell, shape [H, W] = [{h}, {w}]")
+        _require(bool(((cells > 0) & (cells < 1)).all()), "alpha",
+                 f"a map with values in [{cells.min()}, {cells.max()}]",
+                 "in the open interval (0, 1) in every cell")
+        object.__setattr__(self, "alpha", tuple(tuple(float(a) for a in row) for row in cells))
 
     def _per_agent(self, name: str) -> tuple[float, ...]:
         """One positive value per agent from a number or a list of ``n_agents`` numbers (a
@@ -283,9 +305,9 @@ def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> to
     return gain
 
 
-def update_awareness(awareness, gain, neighbourhood, alpha: float):
+def update_awareness(awareness, gain, neighbourhood, alpha):
     """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j`` (``gain``, from
-    :func:`sensing_gain`).
+    :func:`sensing_gain`); ``alpha`` a number or one per cell, ``[H][W]``.
 
     Floored at float32's smallest normal number so that ``zeta > 0`` of (3) survives
     underflow over long episodes; the decay's input is floored too, so that no product is a
@@ -293,8 +315,9 @@ def update_awareness(awareness, gain, neighbourhood, alpha: float):
     episode longer than ~800 steps several times over).
     """
     tiny = torch.finfo(awareness.dtype).tiny
-    latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / (1.0 - alpha))
-    return ((1.0 - alpha) * latest + gain).clamp_min(tiny)
+    keep = 1.0 - torch.tensor(alpha, dtype=awareness.dtype, device=awareness.device)
+    latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / keep)
+    return (keep * latest + gain).clamp_min(tiny)
 
 
 def update_last_visit(last_visit, gain, neighbourhood, step):

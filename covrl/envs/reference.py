@@ -100,7 +100,7 @@ class ReferenceCoverage:
                 members = [j for j in range(n) if hood[i][j]]
                 zmax = np.max([old_zeta[j] for j in members], axis=0)
                 gain = np.sum([p.betas[j] * sensed[j] for j in members], axis=0)
-                self.zeta[e, i] = np.maximum((1 - p.alpha) * zmax + gain,
+                self.zeta[e, i] = np.maximum((1 - np.asarray(p.alpha)) * zmax + gain,
                                              np.finfo(np.float32).tiny)
                 any_sensed = np.any([sensed[j] for j in members], axis=0)
                 tmax = np.max([old_tau[j] for j in members], axis=0)

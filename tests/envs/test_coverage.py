@@ -54,6 +54,8 @@ CONFIGS = [
          collision_distance=1.5),
     dict(n_agents=3, grid_size=(9, 7), sensing_radius=[1.0, 2.5, 0.5], beta=[1.0, 0.4, 2.5],
          comm_range=4.0),  # a heterogeneous team: sigma_i and beta_i of (2)
+    dict(n_agents=2, grid_size=(5, 4), sensing_radius=1.0, comm_range=2.0,
+         alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
 ]
 
 
@@ -236,10 +238,15 @@ def test_episode_truncates_at_max_steps_through_torchrl():
     assert not data["next", "done"][:, :-1].any()
 
 
-def test_compiled_step_gives_the_eager_results():
+HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
+                     alpha=[[0.05 + 0.02 * (x + 6 * y) for x in range(6)] for y in range(5)])
+
+
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS], ids=["paper", "sigma_i-beta_i-alpha_l"])
+def test_compiled_step_gives_the_eager_results(options):
     """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""
-    kwargs = dict(num_envs=3, n_agents=3, seed=0, **SMALL)
+    kwargs = dict(num_envs=3, n_agents=3, seed=0, **{**SMALL, **options})
     eager, compiled = CoverageEnv(**kwargs), CoverageEnv(**kwargs, compile=True)
     te, tc = eager.reset(), compiled.reset()
     g = torch.Generator().manual_seed(0)

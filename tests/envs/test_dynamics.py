@@ -3,6 +3,7 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -156,6 +157,31 @@ def test_awareness_eq1_without_and_with_a_neighbour():
     assert new[0, 0, 0, 0].item() == pytest.approx(0.009 + 2 * 2.0)  # sum over N_i
     new = dyn.update_awareness(zeta, dyn.sensing_gain(both, linked, (2.0, 0.5)), linked, 0.1)
     assert new[0, 1, 0, 0].item() == pytest.approx(0.009 + 2.0 + 0.5)  # each its own beta_j
+
+
+def test_a_decay_per_cell_eq1():
+    """alpha_l: a cell that must be seen often loses its awareness faster."""
+    zeta = torch.full((1, 1, 3, 4), 0.5)
+    alpha = [[0.1, 0.5, 0.1, 0.1], [0.1, 0.1, 0.1, 0.1], [0.1, 0.1, 0.1, 0.9]]
+    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    new = dyn.update_awareness(zeta, torch.zeros_like(zeta), me, alpha)
+    assert new[0, 0, 0, 1].item() == pytest.approx(0.25)
+    assert new[0, 0, 2, 3].item() == pytest.approx(0.05)
+    assert new[0, 0, 1, 1].item() == pytest.approx(0.45)
+    p = params(alpha=alpha)
+    assert p.alpha == tuple(tuple(row) for row in alpha) and hash(p)
+
+
+def test_a_decay_map_is_read_from_npy_and_checked(tmp_path):
+    path = tmp_path / "importance.npy"
+    np.save(path, np.full((3, 4), 0.2))
+    assert params(alpha=str(path)).alpha == ((0.2,) * 4,) * 3
+    with pytest.raises(ValueError, match=r"alpha=.*shape \[H, W\] = \[3, 4\]"):
+        params(alpha=[[0.1] * 3] * 3)
+    with pytest.raises(ValueError, match=r"alpha=.*open interval \(0, 1\) in every cell"):
+        params(alpha=[[0.1] * 4, [0.1] * 4, [0.1, 0.1, 0.1, 1.0]])
+    with pytest.raises(ValueError, match=r"alpha=.*\.npy"):
+        params(alpha=str(tmp_path / "missing.npy"))
 
 
 def test_awareness_is_floored_above_zero():
