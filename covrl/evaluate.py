@@ -24,7 +24,7 @@ from covrl import config as config_module
 from covrl.atomic import write_atomic, write_json_atomic
 from covrl.checkpoint import load_checkpoint
 from covrl.config import CONF_DIR, env_kwargs
-from covrl.envs import CoverageEnv
+from covrl.envs import CoverageEnv, dynamics
 from covrl.metrics import cluster_fractions, connectivity_score, table1_awareness
 from covrl.models import make_actor
 from covrl.runs import start, table1_row
@@ -100,16 +100,18 @@ def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=
     return out
 
 
-def summarise(stats: dict[str, torch.Tensor], n_agents: int) -> dict:
+def summarise(stats: dict[str, torch.Tensor], n_agents: int, free: torch.Tensor) -> dict:
     """Metric rows from :func:`rollout_statistics`: Table I values (mean over episodes),
-    their per-episode values, and the extras beyond the paper."""
-    episode = table1_awareness(stats["z_mean"], stats["z_final"])
+    their per-episode values, and the extras beyond the paper. ``free [M]``: the cells
+    without obstacles, the only ones any coverage metric counts."""
+    z_final, revisit_age = stats["z_final"][..., free], stats["revisit_age"][..., free]
+    episode = table1_awareness(stats["z_mean"], z_final)
     episode["connectivity_score"] = connectivity_score(stats["n_clusters"], n_agents)
     best = episode["best_agent"]
     rows = torch.arange(len(best))
     episode["connected_fraction"] = (stats["n_clusters"] == 1).float().mean(-1)
-    episode["cells_above_0.9"] = (stats["z_final"][rows, best] > 0.9).float().mean(-1)
-    episode["revisit_interval"] = stats["revisit_age"][rows, best].mean(-1)
+    episode["cells_above_0.9"] = (z_final[rows, best] > 0.9).float().mean(-1)
+    episode["revisit_interval"] = revisit_age[rows, best].mean(-1)
     episode["collisions"] = stats["collided"].float().sum((1, 2))
     episode["mean_lambda2"] = stats["lambda2"].mean(-1)
     episode["episode_reward"] = stats["reward"].sum(1).mean(-1)
@@ -127,7 +129,7 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
     env = make_eval_env(env_cfg, eval_cfg, device)
     start = time.perf_counter()
     stats = rollout_statistics(env, policy, sample=eval_cfg.sample, progress=progress)
-    result = summarise(stats, env.n_agents)
+    result = summarise(stats, env.n_agents, dynamics.free_cells(env.params, "cpu").flatten())
     result["eval_seconds"] = time.perf_counter() - start
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -278,3 +278,16 @@ def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):
     assert result["config"]["env"]["sensing_radius"] == [1.0, 1.5, 2.0]
     with pytest.raises(ValueError, match=r"sensing_radius.*list of n_agents=3"):
         train(tiny_cfg("env.sensing_radius=[1.0,1.5]"), tmp_path / "bad")
+
+
+def test_the_evaluation_counts_only_cells_without_obstacles():
+    from covrl.evaluate import summarise
+
+    stats = {"z_mean": torch.full((1, 4, 1), 0.5), "z_final": torch.tensor([[[0.0, 0.9, 1.0]]]),
+             "revisit_age": torch.tensor([[[9.0, 1.0, 2.0]]]),
+             "n_clusters": torch.ones(1, 4, dtype=torch.long), "lambda2": torch.zeros(1, 4),
+             "collided": torch.zeros(1, 4, 1, dtype=torch.bool), "reward": torch.zeros(1, 4, 1)}
+    result = summarise(stats, 1, free=torch.tensor([False, True, True]))  # cell 0 blocked
+    assert result["min_awareness"] == pytest.approx(0.9)
+    assert result["revisit_interval"] == pytest.approx(1.5)
+    assert result["cells_above_0.9"] == pytest.approx(0.5)

@@ -35,7 +35,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import comm_graph, graph, move
+from covrl.envs.dynamics import comm_graph, free_cells, graph, move
 
 HOLD = 4
 
@@ -67,11 +67,13 @@ class GreedyBaseline(TensorDictModuleBase):
         self.register_buffer("cell_xy", torch.stack((cells % self.width,
                                                      cells // self.width), -1))
         self.register_buffer("actions", torch.arange(5, device=env.device))
+        self.register_buffer("free", free_cells(env.params, env.device))  # no obstacle
 
     def targets(self, position: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Best cell ``(x, y)`` of each agent ``[B, N, 2]`` from its map ``z [B, N, M]``."""
         distance = (self.cell_xy - position.unsqueeze(-2)).abs().sum(-1)  # [B, N, M]
         score = (1.0 - z) * self.gamma ** distance.float()
+        score = score.masked_fill(~self.free.flatten(), -1.0)  # never aim at an obstacle
         return self.cell_xy[score.argmax(-1)]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
@@ -80,9 +82,10 @@ class GreedyBaseline(TensorDictModuleBase):
         b, n, _ = position.shape
         gap = self.targets(position, z) - position  # [B, N, 2]
 
-        # Cells after each of the five moves [B, N, 5, 2]; a move out of D stays put.
+        # Cells after each of the five moves [B, N, 5, 2]; a move out of D or into an
+        # obstacle stays put.
         candidate, _ = move(position.unsqueeze(2).expand(b, n, 5, 2),
-                            self.actions.expand(b, n, 5), self.width, self.height)
+                            self.actions.expand(b, n, 5), self.free)
         step = candidate - position.unsqueeze(2)
         # Moves that bring the agent closer to its target, best first: the larger the gap
         # along the move's axis, the better (so diagonal trips alternate instead of L-turns).

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -70,6 +71,7 @@ class CoverageParams:
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
+    obstacles: tuple[tuple[bool, ...], ...] | str | None = None  # [H][W], True: blocked
     width: int = field(init=False)
     height: int = field(init=False)
     sensing_radii: tuple[float, ...] = field(init=False)  # sigma_i, one per agent
@@ -77,6 +79,7 @@ class CoverageParams:
     sense_d2: tuple[int, ...] = field(init=False)         # sigma_i in squared cells
     comm_d2: int = field(init=False)
     collision_d2: int = field(init=False)
+    n_free: int = field(init=False)            # cells not blocked by an obstacle
 
     def __post_init__(self) -> None:
         _require(len(self.grid_size) == 2 and min(self.grid_size) >= 2, "grid_size",
@@ -91,6 +94,7 @@ class CoverageParams:
         per_agent = {name: self._per_agent(name) for name in ("sensing_radius", "beta")}
         _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
         self._decay_map()
+        n_free = self._obstacle_map()
         _require(self.init in INITS, "init", self.init, f"one of {INITS}")
         _require(self.consensus in CONSENSUS, "consensus", self.consensus, f"one of {CONSENSUS}")
         _require(self.reward in REWARDS, "reward", self.reward, f"one of {REWARDS}")
@@ -112,10 +116,30 @@ class CoverageParams:
                        sense_d2=tuple(max_sq_cells(r, self.cell_size)
                                       for r in per_agent["sensing_radius"]),
                        comm_d2=max_sq_cells(self.comm_range, self.cell_size),
-                       collision_d2=max_sq_cells(collision_distance, self.cell_size))
+                       collision_d2=max_sq_cells(collision_distance, self.cell_size),
+                       n_free=n_free)
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
+
+    def _obstacle_map(self) -> int:
+        """``obstacles``: None, an ``[H][W]`` nested list of bools (row ``y``; True: blocked)
+        or the path of a ``.npy`` (bools) or ``.png`` (dark pixels blocked) of one, or the
+        name of a map shipped in ``covrl/data/maps``; stored as a tuple of rows. Returns the
+        number of free cells."""
+        w, h = self.grid_size
+        if self.obstacles is None:
+            return w * h
+        blocked = load_obstacles(self.obstacles) if isinstance(self.obstacles, str) \
+            else np.asarray(self.obstacles, dtype=bool)
+        _require(blocked.shape == (h, w), "obstacles", f"a map of shape {blocked.shape}",
+                 f"None or one bool per cell, shape [H, W] = [{h}, {w}]")
+        n_free = int((~blocked).sum())
+        _require(n_free >= self.n_agents, "obstacles", f"a map with {n_free} free cells",
+                 f"a map that leaves at least n_agents={self.n_agents} cells free")
+        object.__setattr__(self, "obstacles", tuple(tuple(bool(c) for c in row)
+                                                    for row in blocked))
+        return n_free
 
     def _decay_map(self) -> None:
         """``alpha`` as a number, or one per cell: an ``[H][W]`` nested list (row ``y``) or the
@@ -154,6 +178,37 @@ class CoverageParams:
         return values
 
 
+MAPS_DIR = Path(__file__).resolve().parent.parent / "data" / "maps"
+
+
+def load_obstacles(source: str) -> np.ndarray:
+    """An obstacle map ``[H, W]`` bool (True: blocked) from a ``.npy`` of bools, a ``.png``
+    (pixels darker than mid-grey are blocked; row 0 of the image is the top, ``y = H - 1``),
+    or the name of a map in :data:`MAPS_DIR` (``rooms``, ``warehouse``)."""
+    path = Path(source)
+    if not path.exists() and (MAPS_DIR / f"{source}.npy").exists():
+        path = MAPS_DIR / f"{source}.npy"
+    try:
+        if path.suffix == ".png":
+            import imageio.v3 as iio
+
+            image = np.asarray(iio.imread(path), dtype=np.float64)
+            grey = image[..., :3].mean(-1) if image.ndim == 3 else image
+            return (grey < 0.5 * (255 if grey.max() > 1 else 1))[::-1]
+        return np.asarray(np.load(path, allow_pickle=False), dtype=bool)
+    except (OSError, ValueError) as error:
+        shipped = sorted(p.stem for p in MAPS_DIR.glob("*.npy"))
+        raise ValueError(f"obstacles={source!r} is not allowed: obstacles must be a .npy or "
+                         f".png file or one of the shipped maps {shipped} ({error})") from error
+
+
+def free_cells(p: CoverageParams, device) -> torch.Tensor:
+    """``[H, W]`` bool, True where an agent may stand (every cell without obstacles)."""
+    if p.obstacles is None:
+        return torch.ones(p.height, p.width, dtype=torch.bool, device=device)
+    return ~torch.tensor(p.obstacles, dtype=torch.bool, device=device)
+
+
 class CoverageState(NamedTuple):
     """The whole simulator state; nothing else is carried between steps.
 
@@ -169,15 +224,19 @@ class CoverageState(NamedTuple):
     step: torch.Tensor
 
 
-def move(position: torch.Tensor, action: torch.Tensor, width: int, height: int):
+def move(position: torch.Tensor, action: torch.Tensor, free: torch.Tensor):
     """Eqs. (5)-(6): ``[B, N, 2]``, ``[B, N]`` -> new position, out-of-bounds flag ``[B, N]``.
 
-    A move that would leave D is not made; the agent stays and is flagged for (8d).
+    A move that would leave D, or enter a cell blocked by an obstacle (``free [H, W]``
+    False), is not made; the agent stays and is flagged for (8d).
     """
     target = position + torch.tensor(MOVES, device=position.device)[action]
+    height, width = free.shape
     size = torch.tensor((width, height), device=position.device)
     inside = ((target >= 0) & (target < size)).all(-1)
-    return torch.where(inside.unsqueeze(-1), target, position), ~inside
+    x, y = target[..., 0].clamp(0, width - 1), target[..., 1].clamp(0, height - 1)
+    allowed = inside & free[y, x]
+    return torch.where(allowed.unsqueeze(-1), target, position), ~allowed
 
 
 def collision_flags(position: torch.Tensor, collision_d2: int) -> torch.Tensor:
@@ -186,17 +245,22 @@ def collision_flags(position: torch.Tensor, collision_d2: int) -> torch.Tensor:
     return (close & off_diagonal(position.shape[1], position.device)).any(-1)
 
 
-def resolve_collisions(position: torch.Tensor, width: int, height: int) -> torch.Tensor:
+def resolve_collisions(position: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
     """Section III-B-1: one ordered pass; an agent on the cell of an earlier (already
-    resolved) agent moves north-east if that is in D, else south-west, else stays."""
+    resolved) agent moves north-east if that is a free cell of D, else south-west, else
+    stays. ``free [H, W]``: cells without obstacles."""
+    height, width = free.shape
     resolved = [position[:, 0]]
     for i in range(1, position.shape[1]):
         here = position[:, i]
         clash = (torch.stack(resolved, 1) == here.unsqueeze(1)).all(-1).any(-1, keepdim=True)
         ne, sw = here + 1, here - 1
-        ne_ok = ((ne[:, 0] < width) & (ne[:, 1] < height)).unsqueeze(-1)
-        sw_ok = (sw >= 0).all(-1, keepdim=True)
-        resolved.append(torch.where(clash & ne_ok, ne, torch.where(clash & sw_ok, sw, here)))
+        ne_in = (ne[:, 0] < width) & (ne[:, 1] < height)
+        ne_ok = ne_in & free[ne[:, 1].clamp_max(height - 1), ne[:, 0].clamp_max(width - 1)]
+        sw_in = (sw >= 0).all(-1)
+        sw_ok = sw_in & free[sw[:, 1].clamp_min(0), sw[:, 0].clamp_min(0)]
+        resolved.append(torch.where(clash & ne_ok.unsqueeze(-1), ne,
+                                    torch.where(clash & sw_ok.unsqueeze(-1), sw, here)))
     return torch.stack(resolved, 1)
 
 
@@ -361,15 +425,16 @@ def exploration_flags(sensed, last_visit_before, step, h_T: int):
     return sensed & stale
 
 
-def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T: int):
+def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T: int, free):
     """``reward="team"``: (8a) and (8b) on what agent i's connected component knows, the
     cell-wise max over its members of Z (before and after the step) and of the last-visit
     record, instead of i's own map. A team-mate's fresh sighting is no longer stale to i, so
-    splitting up stops paying. Returns ``gain [B, N]`` and ``explore [B, N, H, W]``."""
-    before = neighbourhood_max(normalise(state.awareness), reach).flatten(2).sum(-1)
-    after = neighbourhood_max(z, reach).flatten(2).sum(-1)
+    splitting up stops paying. Returns ``gain [B, N]`` and ``explore [B, N, H, W]``; cells
+    with obstacles (``free [H, W]`` False) count for neither."""
+    before = (neighbourhood_max(normalise(state.awareness), reach) * free).flatten(2).sum(-1)
+    after = (neighbourhood_max(z, reach) * free).flatten(2).sum(-1)
     record = neighbourhood_max(state.last_visit, reach)
-    return after - before, exploration_flags(sensed, record, step, h_T)
+    return after - before, exploration_flags(sensed & free, record, step, h_T)
 
 
 def reward_terms(p: CoverageParams, gain, explore, connected, out_of_bounds,
@@ -399,17 +464,17 @@ def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height:
 def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
     """What the env reports about a state, after a step or a reset: ``observation
     [B, N, 2+M]``, ``z [B, N, H, W]``, its sum ``z_sum`` and mean ``mean_z`` over the cells
-    ``[B, N]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``, ``truncated [B]``,
-    and where the options ask for them ``action_mask [B, N, 5]`` (:mod:`covrl.envs.shield`),
-    ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
+    without obstacles ``[B, N]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``,
+    ``truncated [B]``, and where the options ask for them ``action_mask [B, N, 5]``
+    (:mod:`covrl.envs.shield`), ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
     ``g`` is the graph on ``state.position``."""
     observation, z = observe(state.position, state.awareness, p.width, p.height)
-    z_sum = z.flatten(2).sum(-1)
+    z_sum = (z * free_cells(p, z.device)).flatten(2).sum(-1)  # obstacles are no coverage
     out = {
         "observation": observation,
         "z": z,
         "z_sum": z_sum,
-        "mean_z": z_sum / (p.width * p.height),
+        "mean_z": z_sum / p.n_free,
         "lambda2": fiedler(g.adjacency, g.connected),
         "connected": g.connected,
         "n_clusters": n_clusters(g.reach),
@@ -437,7 +502,7 @@ def initial_state(position: torch.Tensor, p: CoverageParams) -> CoverageState:
     b = position.shape[0]
     shape = (b, p.n_agents, p.height, p.width)
     awareness = torch.full(shape, p.zeta0, device=position.device)
-    z_sum = normalise(awareness).flatten(2).sum(-1)
+    z_sum = (normalise(awareness) * free_cells(p, position.device)).flatten(2).sum(-1)
     return CoverageState(
         position=position,
         awareness=awareness,
@@ -454,10 +519,11 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     ``[B, N]``, ``reward [B, N]`` and ``collided [B, N]``.
     """
     k = state.step + 1
-    position, out_of_bounds = move(state.position, action, p.width, p.height)
+    free = free_cells(p, state.position.device)
+    position, out_of_bounds = move(state.position, action, free)
     collided = collision_flags(position, p.collision_d2)
     if p.collision_resolution:
-        position = resolve_collisions(position, p.width, p.height)
+        position = resolve_collisions(position, free)
 
     g = graph(position, p.comm_d2)
     if p.consensus == "component":
@@ -474,10 +540,11 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     out = outputs(new, g, p)
     z_sum = out["z_sum"]
     if p.reward == "team":
-        gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k, p.h_T)
+        gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k, p.h_T,
+                                                  free)
     else:
         gain = z_sum - state.z_sum
-        explore = exploration_flags(sensed, state.last_visit, k, p.h_T)
+        explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
     terms = reward_terms(p, gain, explore, g.connected, out_of_bounds, collided)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
@@ -505,7 +572,7 @@ def initial_positions(b: int, p: CoverageParams, generator: torch.Generator,
     m = p.width * p.height
     cells = torch.arange(m, device=device)
     cell_x, cell_y = cells % p.width, cells // p.width
-    free = torch.ones(b, m, dtype=torch.bool, device=device)
+    free = free_cells(p, device).flatten().expand(b, m).clone()  # nobody starts on an obstacle
     near = torch.ones(b, m, dtype=torch.bool, device=device)
     chosen = []
     for i in range(p.n_agents):

@@ -26,6 +26,8 @@ class ReferenceCoverage:
         self.k = 0
         ys, xs = np.mgrid[0:p.height, 0:p.width]
         self.cells = (xs, ys)
+        self.free = ~np.array(p.obstacles, dtype=bool) if p.obstacles is not None \
+            else np.ones((p.height, p.width), dtype=bool)
 
     @staticmethod
     def normalise(zeta):
@@ -64,7 +66,7 @@ class ReferenceCoverage:
             for i in range(n):
                 dx, dy = MOVES[int(actions[e][i])]
                 x, y = pos[i][0] + dx, pos[i][1] + dy
-                if 0 <= x < p.width and 0 <= y < p.height:
+                if 0 <= x < p.width and 0 <= y < p.height and self.free[y, x]:
                     pos[i] = (x, y)
                 else:
                     oob[i] = True
@@ -75,9 +77,9 @@ class ReferenceCoverage:
                 for i in range(1, n):
                     if any(tuple(pos[i]) == tuple(pos[j]) for j in range(i)):
                         x, y = pos[i]
-                        if x + 1 < p.width and y + 1 < p.height:
+                        if x + 1 < p.width and y + 1 < p.height and self.free[y + 1, x + 1]:
                             pos[i] = (x + 1, y + 1)
-                        elif x - 1 >= 0 and y - 1 >= 0:
+                        elif x - 1 >= 0 and y - 1 >= 0 and self.free[y - 1, x - 1]:
                             pos[i] = (x - 1, y - 1)
             adj = [[i != j and d2(pos[i], pos[j]) <= p.comm_d2 for j in range(n)]
                    for i in range(n)]
@@ -105,9 +107,9 @@ class ReferenceCoverage:
                 any_sensed = np.any([sensed[j] for j in members], axis=0)
                 tmax = np.max([old_tau[j] for j in members], axis=0)
                 self.tau[e, i] = np.where(any_sensed, k, tmax)
-                explore = sensed[i] & (old_tau[i] <= k - p.h_T)
+                explore = sensed[i] & self.free & (old_tau[i] <= k - p.h_T)
                 z_new = self.normalise(self.zeta[e, i])
-                out["awareness_gain"][i] = p.h_A * np.sum(z_new - z_old[i])
+                out["awareness_gain"][i] = p.h_A * np.sum((z_new - z_old[i])[self.free])
                 out["exploration"][i] = p.h_E * explore.sum()
                 out["connectivity"][i] = p.h_C if clusters == 1 else -p.h_D
                 out["boundary"][i] = -p.h_B * oob[i]

@@ -50,6 +50,7 @@ class FrameRenderer:
         self.fig, self.ax = self._layout()
         self.canvas = FigureCanvasAgg(self.fig)
         self._make_artists(env.params.sensing_radii)
+        self._draw_obstacles(env.params.obstacles)
 
     def _layout(self):
         longer = max(self.width, self.height)
@@ -136,6 +137,19 @@ class FrameRenderer:
         for artist in self.animated:
             self.ax.draw_artist(artist)
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+    def _draw_obstacles(self, obstacles) -> None:
+        """Blocked cells in dark grey, over the heat map, in every frame."""
+        if obstacles is None:
+            return
+        blocked = np.ma.masked_where(~np.array(obstacles, dtype=bool), np.ones((self.height,
+                                                                            self.width)))
+        artist = self.ax.imshow(blocked, origin="lower", cmap="Greys", vmin=0.0, vmax=1.4,
+                                extent=(0, self.width * self.mu, 0, self.height * self.mu),
+                                interpolation="nearest", zorder=1.5, animated=True)
+        self.animated.insert(self.animated.index(self.image) + 1, artist)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
 
     def pixel(self, x: float, y: float) -> tuple[int, int]:
         """The ``(row, column)`` of the frame's pixel at the point ``(x, y)`` in metres."""

@@ -121,3 +121,15 @@ def test_evaluate_accepts_it(tiny_cfgs):
                       progress=False)
     assert result["connectivity_score"] == 100.0
     assert 0 < result["mean_awareness"] < 1
+
+
+def test_greedy_never_stands_on_an_obstacle():
+    from covrl.envs.dynamics import free_cells
+
+    env = CoverageEnv(num_envs=2, obstacles="warehouse", seed=0, compile=False)
+    policy, free = GreedyBaseline(env), free_cells(env.params, "cpu")
+    td = env.reset()
+    for _ in range(60):
+        td = env.step(policy(td))["next"]
+        x, y = td["agents", "position"].unbind(-1)
+        assert free[y, x].all()

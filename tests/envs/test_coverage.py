@@ -56,6 +56,8 @@ CONFIGS = [
          comm_range=4.0),  # a heterogeneous team: sigma_i and beta_i of (2)
     dict(n_agents=2, grid_size=(5, 4), sensing_radius=1.0, comm_range=2.0,
          alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
+    dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles
+         obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
 ]
 
 
@@ -239,10 +241,12 @@ def test_episode_truncates_at_max_steps_through_torchrl():
 
 
 HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
-                     alpha=[[0.05 + 0.02 * (x + 6 * y) for x in range(6)] for y in range(5)])
+                     alpha=[[0.05 + 0.02 * (x + 6 * y) for x in range(6)] for y in range(5)],
+                     obstacles=[[x == 3 and y < 3 for x in range(6)] for y in range(5)])
 
 
-@pytest.mark.parametrize("options", [{}, HETEROGENEOUS], ids=["paper", "sigma_i-beta_i-alpha_l"])
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles"])
 def test_compiled_step_gives_the_eager_results(options):
     """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""

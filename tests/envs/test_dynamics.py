@@ -12,6 +12,9 @@ from covrl.envs import dynamics as dyn
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
 
 
+OPEN = torch.ones(3, 4, dtype=torch.bool)  # a 4 x 3 grid without obstacles
+
+
 def pos(*cells):
     """One env: pos((x, y), ...) -> [1, N, 2]."""
     return torch.tensor([cells], dtype=torch.long)
@@ -44,7 +47,7 @@ def test_move_follows_eq6_and_walls_stop_the_agent():
     # 4 x 3 grid; eq. (6) order: north (0,+1), south (0,-1), east (+1,0), west (-1,0), hold
     start = pos((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (3, 2), (0, 0), (3, 2))
     action = torch.tensor([[NORTH, SOUTH, EAST, WEST, HOLD, WEST, NORTH, SOUTH, EAST]])
-    new, oob = dyn.move(start, action, 4, 3)
+    new, oob = dyn.move(start, action, OPEN)
     assert new[0].tolist() == [[1, 2], [1, 0], [2, 1], [0, 1], [1, 1],
                                [0, 0], [3, 2], [0, 0], [3, 2]]
     assert oob[0].tolist() == [False] * 5 + [True] * 4
@@ -61,16 +64,16 @@ def test_collision_flag_uses_the_collision_distance():
 def test_resolution_is_one_ordered_pass_north_east_else_south_west():
     # agent 1 clashes with 0 and goes NE; agent 2 clashes with 0 too and also goes NE,
     # onto agent 1: one pass, no re-check.
-    out = dyn.resolve_collisions(pos((1, 1), (1, 1), (1, 1)), 4, 3)
+    out = dyn.resolve_collisions(pos((1, 1), (1, 1), (1, 1)), OPEN)
     assert out[0].tolist() == [[1, 1], [2, 2], [2, 2]]
     # top-right corner: NE leaves D, so SW
-    out = dyn.resolve_collisions(pos((3, 2), (3, 2)), 4, 3)
+    out = dyn.resolve_collisions(pos((3, 2), (3, 2)), OPEN)
     assert out[0].tolist() == [[3, 2], [2, 1]]
     # top-left corner of a 2x2 grid: NE (1, 2) and SW (-1, 0) both leave D, so it stays
-    out = dyn.resolve_collisions(pos((0, 1), (0, 1)), 2, 2)
+    out = dyn.resolve_collisions(pos((0, 1), (0, 1)), torch.ones(2, 2, dtype=torch.bool))
     assert out[0].tolist() == [[0, 1], [0, 1]]
     # the later agent moves, not the earlier one; distinct agents are left alone
-    out = dyn.resolve_collisions(pos((0, 0), (2, 1), (0, 0)), 4, 3)
+    out = dyn.resolve_collisions(pos((0, 0), (2, 1), (0, 0)), OPEN)
     assert out[0].tolist() == [[0, 0], [2, 1], [1, 1]]
 
 
@@ -344,3 +347,61 @@ def test_initial_positions_connected_and_distinct():
     assert (dyn.pairwise_sq_dist(uni) + torch.eye(6, dtype=torch.long) > 0).all()
     assert not dyn.graph(uni, p.comm_d2).connected.all()
     assert math.prod(uni.shape) == 64 * 6 * 2
+
+
+WALL = [[False, False, True, False], [False, False, True, False], [False, False, False, False]]
+
+
+def test_a_move_into_an_obstacle_is_refused_and_flagged_like_leaving_d():
+    free = ~torch.tensor(WALL)  # column x = 2 blocked in rows y = 0, 1
+    start = pos((1, 0), (1, 2), (3, 1))
+    action = torch.tensor([[2, 2, 3]])  # east, east, west
+    new, flagged = dyn.move(start, action, free)
+    assert new.tolist() == [[[1, 0], [2, 2], [3, 1]]]  # (2, 2) is free; (2, 0), (2, 1) not
+    assert flagged.tolist() == [[True, False, True]]
+
+
+def test_collision_resolution_does_not_step_onto_an_obstacle():
+    free = ~torch.tensor(WALL)
+    out = dyn.resolve_collisions(pos((1, 0), (1, 0)), free)  # north-east (2, 1) is blocked
+    assert out[0, 1].tolist() == [1, 0]  # and south-west leaves D: it stays
+    out = dyn.resolve_collisions(pos((2, 2), (2, 2)), free)  # NE (3, 3) outside, SW (1, 1)
+    assert out[0, 1].tolist() == [1, 1]
+
+
+def test_obstacle_maps_load_check_and_keep_agents_off_them(tmp_path):
+    p = params(n_agents=3, obstacles=WALL, comm_range=5.0)
+    assert p.n_free == 10 and p.obstacles[0][2] and hash(p)
+    position = dyn.initial_positions(500, p, torch.Generator().manual_seed(0), "cpu")
+    assert not torch.tensor(WALL)[position[..., 1], position[..., 0]].any()
+    np.save(tmp_path / "wall.npy", np.array(WALL))
+    assert params(obstacles=str(tmp_path / "wall.npy")).obstacles == p.obstacles
+    assert dyn.CoverageParams(obstacles="rooms").n_free == 30 * 30 - 47  # a shipped map
+    with pytest.raises(ValueError, match=r"obstacles=.*shape \[H, W\] = \[3, 4\]"):
+        params(obstacles=[[False] * 4] * 2)
+    with pytest.raises(ValueError, match=r"obstacles=.*at least n_agents=2 cells free"):
+        params(obstacles=[[True] * 4, [True] * 4, [True] * 3 + [False]])
+    with pytest.raises(ValueError, match=r"obstacles=.*shipped maps \['rooms', 'warehouse'\]"):
+        params(obstacles="nowhere")
+
+
+def test_obstacle_cells_count_in_no_coverage_metric():
+    p = params(n_agents=1, obstacles=WALL)
+    state = dyn.initial_state(pos((0, 0)), p)
+    out = dyn.outputs(state, dyn.graph(state.position, p.comm_d2), p)
+    z = out["z"][0, 0]
+    free = ~torch.tensor(WALL)
+    torch.testing.assert_close(out["mean_z"][0, 0], z[free].mean())
+    assert out["z_sum"][0, 0].item() == pytest.approx(z[free].sum().item())
+
+
+def test_an_obstacle_map_reads_from_a_png(tmp_path):
+    import imageio.v3 as iio
+
+    image = np.full((3, 4), 255, dtype=np.uint8)  # row 0 of the image is the top: y = 2
+    image[0, 1] = 0
+    image[2, 3] = 10
+    iio.imwrite(tmp_path / "map.png", image)
+    blocked = dyn.CoverageParams(n_agents=2, grid_size=(4, 3), comm_range=2.0,
+                                 obstacles=str(tmp_path / "map.png")).obstacles
+    assert [(x, y) for y in range(3) for x in range(4) if blocked[y][x]] == [(3, 0), (1, 2)]

@@ -28,4 +28,5 @@ reward: paper             # paper (eq. 8) | team ((8a), (8b) on the component's 
 shield: false             # output ("agents", "action_mask"): moves that keep the team connected
 view_radius: 0            # output ("agents", "local_view") of (2r+1)^2 cells; 0: off
 coarse_size: 0            # output ("agents", "coarse_view") on size x size blocks; 0: off
+obstacles: null           # null | a shipped map (rooms, warehouse) | a .npy / .png path: blocked cells
 compile: auto             # torch.compile the step: auto (from 64 envs, and in training) | true | false
