@@ -80,6 +80,10 @@ class CoverageParams:
     comm_d2: int = field(init=False)
     collision_d2: int = field(init=False)
     n_free: int = field(init=False)            # cells not blocked by an obstacle
+    # the per-cell maps as tensors, made once here rather than at every step (not compared
+    # or hashed: the fields they come from are)
+    free: torch.Tensor | None = field(init=False, compare=False, repr=False)  # [H, W], CPU
+    decay: float | torch.Tensor = field(init=False, compare=False, repr=False)  # alpha
 
     def __post_init__(self) -> None:
         _require(len(self.grid_size) == 2 and min(self.grid_size) >= 2, "grid_size",
@@ -117,7 +121,10 @@ class CoverageParams:
                                       for r in per_agent["sensing_radius"]),
                        comm_d2=max_sq_cells(self.comm_range, self.cell_size),
                        collision_d2=max_sq_cells(collision_distance, self.cell_size),
-                       n_free=n_free)
+                       n_free=n_free,
+                       free=None if self.obstacles is None else ~torch.tensor(self.obstacles),
+                       decay=self.alpha if isinstance(self.alpha, (int, float))
+                       else torch.tensor(self.alpha, dtype=torch.float32))
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
@@ -203,10 +210,12 @@ def load_obstacles(source: str) -> np.ndarray:
 
 
 def free_cells(p: CoverageParams, device) -> torch.Tensor:
-    """``[H, W]`` bool, True where an agent may stand (every cell without obstacles)."""
+    """``[H, W]`` bool, True where an agent may stand (every cell without obstacles).
+    Without obstacles a fresh ``ones``, which ``torch.compile`` folds away (read from
+    ``p.free`` it would be a graph input, and the compiled step 20% slower)."""
     if p.obstacles is None:
         return torch.ones(p.height, p.width, dtype=torch.bool, device=device)
-    return ~torch.tensor(p.obstacles, dtype=torch.bool, device=device)
+    return p.free.to(device)
 
 
 class CoverageState(NamedTuple):
@@ -379,7 +388,7 @@ def update_awareness(awareness, gain, neighbourhood, alpha):
     episode longer than ~800 steps several times over).
     """
     tiny = torch.finfo(awareness.dtype).tiny
-    keep = 1.0 - torch.tensor(alpha, dtype=awareness.dtype, device=awareness.device)
+    keep = 1.0 - torch.as_tensor(alpha, dtype=awareness.dtype, device=awareness.device)
     latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / keep)
     return (keep * latest + gain).clamp_min(tiny)
 
@@ -533,7 +542,7 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
 
     sensed = sense(position, p.width, p.height, p.sense_d2)
     gain = sensing_gain(sensed, neighbourhood, p.betas)
-    awareness = update_awareness(state.awareness, gain, neighbourhood, p.alpha)
+    awareness = update_awareness(state.awareness, gain, neighbourhood, p.decay)
     last_visit = update_last_visit(state.last_visit, gain, neighbourhood, k)
 
     new = CoverageState(position, awareness, last_visit, state.z_sum, k)
