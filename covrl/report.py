@@ -113,22 +113,30 @@ class Run:
 
 # --- reading ---------------------------------------------------------------------------------
 
-def find_runs(dirs: Iterable[Path]) -> list[Run]:
-    """Every ``results.json`` under ``dirs`` (recursively), each folder once."""
+def read_runs(dirs: Iterable[Path], name: str, keep=lambda result: True) -> list[Run]:
+    """A :class:`Run` of every file ``name`` under ``dirs`` (recursively) whose contents
+    ``keep`` accepts, each folder once."""
     seen, runs = set(), []
     for root in dirs:
         root = Path(root)
         if not root.is_dir():
             raise SystemExit(f"covrl-report: {str(root)!r} is not a folder")
-        for file in sorted(root.rglob("results.json")):
+        for file in sorted(root.rglob(name)):
             folder = file.parent.resolve()
             if folder in seen:
                 continue
             seen.add(folder)
             result = json.loads(file.read_text())
+            if not keep(result):
+                continue
             runs.append(Run(folder, run_method(result), config_of(result["config"]["env"], file),
                             result))
     return runs
+
+
+def find_runs(dirs: Iterable[Path]) -> list[Run]:
+    """Every ``results.json`` under ``dirs``: trainings and baseline evaluations."""
+    return read_runs(dirs, "results.json")
 
 
 def run_method(result: dict) -> str:
@@ -141,15 +149,8 @@ def run_method(result: dict) -> str:
 def find_transfers(dirs: Iterable[Path]) -> list[Run]:
     """``covrl-evaluate`` results (``evaluation.json``) of a policy run with another number of
     agents than it was trained with; ``Run.config`` is the evaluated one."""
-    runs = []
-    for root in dirs:
-        for file in sorted(Path(root).rglob("evaluation.json")):
-            result = json.loads(file.read_text())
-            if "n_agents" not in result.get("env_overrides", {}):
-                continue
-            config = config_of(result["config"]["env"], file)
-            runs.append(Run(file.parent.resolve(), run_method(result), config, result))
-    return runs
+    return read_runs(dirs, "evaluation.json",
+                     keep=lambda result: "n_agents" in result.get("env_overrides", {}))
 
 
 def group_runs(runs: Iterable[Run]) -> dict[Config, dict[str, list[Run]]]:
