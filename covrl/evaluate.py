@@ -157,12 +157,12 @@ config_module.register()
 def main(cfg: DictConfig) -> None:
     start(cfg)
     overrides = {k: v for k, v in OmegaConf.to_container(cfg.env).items() if v is not None}
-    policy, run_cfg = policy_from_checkpoint(load_checkpoint(cfg.checkpoint), cfg.device,
-                                             overrides)
+    saved = load_checkpoint(cfg.checkpoint)
+    policy, run_cfg = policy_from_checkpoint(saved, cfg.device, overrides)
     out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
     result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
     result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
-                  trained_env=load_checkpoint(cfg.checkpoint)["config"]["env"],
+                  trained_env=saved["config"]["env"],
                   recipe=run_cfg.recipe, config=OmegaConf.to_container(run_cfg))
     write_json_atomic(out / "evaluation.json", result)
     print(table1_row(result))
