@@ -107,6 +107,8 @@ class EvalConfig:
     sample: bool = MISSING
     collision_resolution: bool = MISSING
     gif: bool = MISSING
+    failures: int = MISSING
+    failure_step: int = MISSING
 
 
 @dataclass

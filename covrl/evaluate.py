@@ -1,6 +1,7 @@
 """Score a policy the way section IV does: 10 seeded episodes, collision resolution off,
 argmax actions; Table I metrics and a few more. Any module that reads the env's tensordict
-and writes ``("agents", "action")`` can be scored, learned or not.
+and writes ``("agents", "action")`` can be scored, learned or not. ``eval.failures=k`` makes
+k agents of each episode (drawn from ``eval.seed``) fail at step ``eval.failure_step``.
 
 ``covrl-evaluate checkpoint=<path>`` re-scores a saved policy without retraining;
 ``covrl-evaluate checkpoint=<path> env.n_agents=6`` runs it with other env values (a policy
@@ -64,32 +65,55 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     return actor.eval(), cfg
 
 
-@torch.no_grad()
-def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=False):
-    """Run one full episode in every env; keep per-step statistics, not the whole rollout.
+def failure_schedule(episodes: int, n_agents: int, failures: int, step: int,
+                     seed: int) -> torch.Tensor:
+    """The reset input ``("agents", "failure_step") [E, N]``: in each episode ``failures``
+    agents, drawn uniformly from ``seed``, fail at ``step``; the others never (-1)."""
+    if not 0 <= failures <= n_agents:
+        raise ValueError(f"eval.failures={failures!r} is not allowed: eval.failures must be "
+                         f"in 0..n_agents={n_agents}")
+    if step < 0:
+        raise ValueError(f"eval.failure_step={step!r} is not allowed: eval.failure_step must "
+                         f"be >= 0")
+    order = torch.rand(episodes, n_agents, generator=torch.Generator().manual_seed(seed))
+    failing = order.argsort(-1).argsort(-1) < failures  # the `failures` smallest draws
+    return torch.where(failing, step, dynamics.NEVER_FAILS)
 
-    Returns tensors: ``z_mean [E, T, N]``, ``n_clusters [E, T]``, ``lambda2 [E, T]``,
-    ``collided [E, T, N]``, ``reward [E, T, N]``, ``z_first``/``z_final [E, N, M]`` (Z after
-    the first and the last step), ``revisit_age [E, N, M]`` (steps since the last-visit
-    record at the end; cells never seen count as the whole episode), and ``frames``, episode 0
-    as a ``[1, T]`` rollout (positions, awareness) for :func:`covrl.envs.render.save_gif`.
+
+@torch.no_grad()
+def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=False,
+                       failure_step: torch.Tensor | None = None):
+    """Run one full episode in every env; keep per-step statistics, not the whole rollout.
+    ``failure_step [E, N]``: the reset input of that name (None: the env draws it).
+
+    Returns tensors: ``z_mean [E, T, N]``, ``alive [E, T, N]``, ``n_clusters [E, T]``,
+    ``lambda2 [E, T]``, ``collided [E, T, N]``, ``reward [E, T, N]``, ``z_first``/``z_final
+    [E, N, M]`` (Z after the first and the last step), ``revisit_age [E, N, M]`` (steps since
+    the last-visit record at the end; cells never seen count as the whole episode), and
+    ``frames``, episode 0 as a ``[1, T]`` rollout (positions, awareness, alive) for
+    :func:`covrl.envs.render.save_gif`.
     """
     mode = ExplorationType.RANDOM if sample else ExplorationType.DETERMINISTIC
     steps = env.params.max_steps
-    trace = {k: [] for k in ("z_mean", "n_clusters", "lambda2", "collided", "reward")}
+    trace = {k: [] for k in ("z_mean", "alive", "n_clusters", "lambda2", "collided",
+                             "reward")}
     frames = []
-    td = env.reset()
+    reset = None if failure_step is None else TensorDict(
+        {("agents", "failure_step"): failure_step.to(env.device)}, batch_size=env.batch_size)
+    td = env.reset(reset)
     with set_exploration_type(mode):
         for t in tqdm(range(steps), desc="evaluate", disable=not progress, leave=False):
             td = env.step(policy(td))
             nxt = td["next"]
             z = nxt["agents", "z"].flatten(2)
             trace["z_mean"].append(nxt["agents", "mean_z"][..., 0])
+            trace["alive"].append(nxt["agents", "alive"][..., 0])
             trace["n_clusters"].append(nxt["n_clusters"][:, 0])
             trace["lambda2"].append(nxt["lambda2"][:, 0])
             trace["collided"].append(nxt["agents", "collided"][..., 0])
             trace["reward"].append(nxt["agents", "reward"][..., 0])
-            frames.append(nxt[:1].select(("agents", "position"), ("agents", "awareness"), "done"))
+            frames.append(nxt[:1].select(("agents", "position"), ("agents", "awareness"),
+                                         ("agents", "alive"), "done"))
             if t == 0:
                 z_first = z.clone()
             td = step_mdp(td)
@@ -103,32 +127,64 @@ def rollout_statistics(env: CoverageEnv, policy, sample: bool = False, progress=
 def summarise(stats: dict[str, torch.Tensor], n_agents: int, free: torch.Tensor) -> dict:
     """Metric rows from :func:`rollout_statistics`: Table I values (mean over episodes),
     their per-episode values, and the extras beyond the paper. ``free [M]``: the cells
-    without obstacles, the only ones any coverage metric counts."""
+    without obstacles, the only ones any coverage metric counts.
+
+    Where agents fail, the Table I agent is the best of those still working at the end (of
+    all, if none is), connectivity counts the working agents, and the awareness of that
+    agent before and after the first failure is added (episodes without one do not count)."""
     z_final, revisit_age = stats["z_final"][..., free], stats["revisit_age"][..., free]
-    episode = table1_awareness(stats["z_mean"], z_final)
-    episode["connectivity_score"] = connectivity_score(stats["n_clusters"], n_agents)
+    alive = stats["alive"]  # [E, T, N]
+    working = alive[:, -1] | ~alive[:, -1].any(-1, keepdim=True)
+    episode = table1_awareness(stats["z_mean"], z_final, working)
+    episode["connectivity_score"] = connectivity_score(stats["n_clusters"], n_agents,
+                                                       alive.sum(-1))
     best = episode["best_agent"]
     rows = torch.arange(len(best))
-    episode["connected_fraction"] = (stats["n_clusters"] == 1).float().mean(-1)
+    episode["connected_fraction"] = (stats["n_clusters"] <= 1).float().mean(-1)
     episode["cells_above_0.9"] = (z_final[rows, best] > 0.9).float().mean(-1)
     episode["revisit_interval"] = revisit_age[rows, best].mean(-1)
     episode["collisions"] = stats["collided"].float().sum((1, 2))
     episode["mean_lambda2"] = stats["lambda2"].mean(-1)
     episode["episode_reward"] = stats["reward"].sum(1).mean(-1)
-    result = {k: float(v.float().mean()) for k, v in episode.items() if k != "best_agent"}
-    result["P(c)"] = (100 * cluster_fractions(stats["n_clusters"], n_agents).mean(0)).tolist()
-    result["per_episode"] = {k: v.tolist() for k, v in episode.items()}
     best_curve = stats["z_mean"][rows, :, best]  # [E, T], the Table I agent over time
+    if not alive.all():
+        episode.update(failure_awareness(best_curve, alive))
+    result = {k: float(v.float().nanmean()) for k, v in episode.items() if k != "best_agent"}
+    clusters = stats["n_clusters"].clamp_min(1)  # a step with no agent working counts as one
+    result["P(c)"] = (100 * cluster_fractions(clusters, n_agents).mean(0)).tolist()
+    result["per_episode"] = {k: [None if x != x else x for x in v.tolist()]  # NaN: none
+                             for k, v in episode.items()}
     result["awareness_over_time"] = best_curve.tolist()
     return result
+
+
+def failure_awareness(curve: torch.Tensor, alive: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Mean of ``curve [E, T]`` over the steps before each episode's first failure and from
+    it on (NaN where the episode has none), and the number of agents failed by the end
+    ``[E]``; ``alive [E, T, N]``."""
+    steps = torch.arange(curve.shape[1])
+    first = alive.all(-1).int().cumprod(1).sum(1)  # [E]: steps before the first failure
+    before = steps < first.unsqueeze(-1)
+    failed = first < curve.shape[1]
+
+    def mean(mask):
+        return (curve * mask).sum(1) / mask.sum(1)
+
+    return {"awareness_before_failure": torch.where(first > 0, mean(before), torch.nan),
+            "awareness_after_failure": torch.where(failed, mean(~before), torch.nan),
+            "failed_agents": (~alive[:, -1]).sum(-1).float()}
 
 
 def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = None,
              progress: bool = True) -> dict:
     """Score ``policy``; with ``out_dir``, also save maps (``eval_maps.npz``) and a GIF."""
     env = make_eval_env(env_cfg, eval_cfg, device)
+    failures = None if not eval_cfg.failures else failure_schedule(
+        eval_cfg.episodes, env.n_agents, eval_cfg.failures, eval_cfg.failure_step,
+        eval_cfg.seed)
     start = time.perf_counter()
-    stats = rollout_statistics(env, policy, sample=eval_cfg.sample, progress=progress)
+    stats = rollout_statistics(env, policy, sample=eval_cfg.sample, progress=progress,
+                               failure_step=failures)
     result = summarise(stats, env.n_agents, dynamics.free_cells(env.params, "cpu").flatten())
     result["eval_seconds"] = time.perf_counter() - start
     if out_dir is not None:
@@ -162,6 +218,7 @@ def main(cfg: DictConfig) -> None:
     out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
     result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
     result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
+                  eval=OmegaConf.to_container(cfg.eval),
                   trained_env=saved["config"]["env"],
                   recipe=run_cfg.recipe, config=OmegaConf.to_container(run_cfg))
     write_json_atomic(out / "evaluation.json", result)

@@ -17,6 +17,11 @@ configuration (N, sigma, R) and method; writes into ``OUTDIR`` (default ``./repo
 - ``fig6_awareness_over_time.png``: mean Z over time, mean +- 1 std over episodes, N = 2, 4, 6.
 - ``rollout_strip.png``: frames of one evaluation rollout of the better learned team at the
   paper preset (N = 4, sigma = 5, R = 15), or at the first configuration that has one.
+- ``transfer.md``, where there are ``covrl-evaluate env.n_agents=M`` results: policies
+  trained on N agents run on M, beside the baselines at each M.
+- ``robustness.md``, where there are results of evaluations in which agents fail
+  (``eval.failures=k``): each method with 0, 1, 2 ... failing agents; and
+  ``robustness.png``, awareness over time per number failing, where the curves were kept.
 - ``gifs/``, only with ``--gifs``: one rollout of a trained team per configuration. GIFs are
   large, so they are not written by default, and ``docs/results/gifs/`` is ignored by git.
 A figure whose inputs are missing is skipped with a printed note.
@@ -134,9 +139,27 @@ def read_runs(dirs: Iterable[Path], name: str, keep=lambda result: True) -> list
     return runs
 
 
+def failures_of(result: dict) -> int:
+    """How many agents fail in each episode of the evaluation a result is of (0 for results
+    older than the option): ``covrl-evaluate`` records its ``eval`` beside the training's
+    config, the other entry points inside it."""
+    eval_cfg = result.get("eval") or result.get("config", {}).get("eval", {})
+    return int(eval_cfg.get("failures") or 0)
+
+
 def find_runs(dirs: Iterable[Path]) -> list[Run]:
-    """Every ``results.json`` under ``dirs``: trainings and baseline evaluations."""
-    return read_runs(dirs, "results.json")
+    """Every ``results.json`` under ``dirs`` of an evaluation without failures: trainings
+    and baseline evaluations (those with failures are :func:`find_failures`')."""
+    return read_runs(dirs, "results.json", keep=lambda result: failures_of(result) == 0)
+
+
+def find_failures(dirs: Iterable[Path]) -> list[Run]:
+    """Results (``results.json`` of baselines, ``evaluation.json`` of saved policies) of
+    evaluations in which agents fail, at the number of agents they were trained with."""
+    def keep(result):
+        return failures_of(result) > 0 and "n_agents" not in result.get("env_overrides", {})
+
+    return [*read_runs(dirs, "results.json", keep), *read_runs(dirs, "evaluation.json", keep)]
 
 
 def run_method(result: dict) -> str:
@@ -149,8 +172,8 @@ def run_method(result: dict) -> str:
 def find_transfers(dirs: Iterable[Path]) -> list[Run]:
     """``covrl-evaluate`` results (``evaluation.json``) of a policy run with another number of
     agents than it was trained with; ``Run.config`` is the evaluated one."""
-    return read_runs(dirs, "evaluation.json",
-                     keep=lambda result: "n_agents" in result.get("env_overrides", {}))
+    return read_runs(dirs, "evaluation.json", keep=lambda result: failures_of(result) == 0
+                     and "n_agents" in result.get("env_overrides", {}))
 
 
 def group_runs(runs: Iterable[Run]) -> dict[Config, dict[str, list[Run]]]:
@@ -396,6 +419,81 @@ def transfer_markdown(transfers: Sequence[Run],
     return "\n".join(lines) + "\n"
 
 
+def split_awareness(runs: Sequence[Run], step: int) -> tuple[list[float], list[float]]:
+    """The Table I agent's mean awareness before and after ``step``, per episode: recorded
+    by evaluations with failures, else from the awareness curves (``awareness_over_time``,
+    kept by ``export_runs.py --curves``) of an evaluation without."""
+    before = [v for v in pooled(runs, "awareness_before_failure") if v is not None]
+    after = [v for v in pooled(runs, "awareness_after_failure") if v is not None]
+    if before or after:
+        return before, after
+    curves = [c for run in runs for c in run.result.get("awareness_over_time", [])]
+    return ([statistics.fmean(c[:step]) for c in curves if step > 0],
+            [statistics.fmean(c[step:]) for c in curves if len(c) > step])
+
+
+def robustness_cell(runs: Sequence[Run], step: int) -> str:
+    if not runs:
+        return "—"
+    z = statistics.fmean(pooled(runs, "mean_awareness"))
+    xi = statistics.fmean(pooled(runs, "connectivity_score"))
+    cell = f"{z:.3f} / {xi:.1f}"
+    before, after = split_awareness(runs, step)
+    if after and before:
+        cell += f" ({statistics.fmean(before):.3f} → {statistics.fmean(after):.3f})"
+    return cell
+
+
+Robustness = dict[Config, dict[str, dict[int, list[Run]]]]  # config -> method -> k -> runs
+
+
+def failure_step_of(run: Run) -> int:
+    return int((run.result.get("eval") or run.result["config"]["eval"])["failure_step"])
+
+
+def group_failures(failing: Sequence[Run],
+                   groups: dict[Config, dict[str, list[Run]]]) -> Robustness:
+    """The runs with ``k`` agents failing per configuration and method, ``k = 0`` from the
+    runs without failures; only methods with failing runs."""
+    by_config: Robustness = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for run in failing:
+        by_config[run.config][run.method][failures_of(run.result)].append(run)
+    for config, methods in by_config.items():
+        for method, per_k in methods.items():
+            per_k[0] = groups.get(config, {}).get(method, [])
+    return by_config
+
+
+def robustness_markdown(failing: Sequence[Run],
+                        groups: dict[Config, dict[str, list[Run]]]) -> str:
+    """Each method of a configuration with 0, 1, 2 ... agents failing (``eval.failures``),
+    the 0 column from the runs without failures."""
+    steps = sorted({failure_step_of(r) for r in failing})
+    lines = ["# Agents that fail", "",
+             "The 10-episode protocol of section IV with k agents of each episode failing at "
+             f"step {', '.join(map(str, steps))} (`eval.failures=k`; which agents, drawn from "
+             "the evaluation seed, varies by episode): a failed agent holds, senses nothing and "
+             "has no links. Cells: mean awareness of the best agent still working / ξ over the "
+             "working agents, then (in brackets) that agent's mean awareness before → after the "
+             "failure step (with no failure, the same two windows: awareness rises over the "
+             "first steps of every episode, so compare each window down a column, not the "
+             "two across); means over training seeds × evaluation episodes. Learned teams "
+             "were trained without failures. Generated by `covrl-report`.", ""]
+    by_config = group_failures(failing, groups)
+    for config in sorted(by_config):
+        ks = sorted({k for per_k in by_config[config].values() for k in per_k})
+        lines += [f"## {fmt_config(config)}", "",
+                  "| method | " + " | ".join(f"{k} failing" for k in ks) + " |",
+                  "|" + "---|" * (1 + len(ks))]
+        for method in method_order(by_config[config]):
+            per_k = by_config[config][method]
+            lines.append(f"| {method_label(method)} | "
+                         + " | ".join(robustness_cell(per_k.get(k, []), steps[0])
+                                      for k in ks) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 # --- figures ---------------------------------------------------------------------------------
 
 def fig4_reward(groups: dict[Config, dict[str, list[Run]]]) -> Figure | None:
@@ -513,6 +611,39 @@ def fig6_awareness_over_time(groups: dict[Config, dict[str, list[Run]]]) -> Figu
     return fig
 
 
+def fig_robustness(failing: Sequence[Run],
+                   groups: dict[Config, dict[str, list[Run]]]) -> Figure | None:
+    """Mean Z of the Table I agent over time with 0, 1, 2 ... agents failing, one panel per
+    method, for the first configuration with failing runs that kept their curves."""
+    by_config = group_failures(failing, groups)
+    for config in sorted(by_config):
+        methods = [m for m in method_order(by_config[config]) if m != "random"]
+        curves = {m: {k: [c for run in runs for c in run.result.get("awareness_over_time", [])]
+                      for k, runs in sorted(by_config[config][m].items())} for m in methods}
+        methods = [m for m in methods if all(curves[m].values())]
+        if methods:
+            break
+    else:
+        return None
+    step = failure_step_of(next(r for r in failing if r.config == config))
+    fig = Figure(figsize=(3.4 * len(methods), 3.4), layout="constrained")
+    axes = fig.subplots(1, len(methods), squeeze=False, sharey=True)[0]
+    for ax, method in zip(axes, methods, strict=True):
+        for k, runs in curves[method].items():
+            length = min(map(len, runs))
+            mean = np.array([c[:length] for c in runs]).mean(0)
+            ax.plot(np.arange(1, length + 1), mean, label=f"{k} failing (n = {len(runs)})")
+        ax.axvline(step, color="black", lw=0.8, ls=":")
+        ax.set_title(method_label(method).removeprefix("covrl "), fontsize=9)
+        ax.set_xlabel("time step k")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("mean Z of the best working agent")
+    fig.suptitle(f"Agents failing at step {step}: {fmt_config(config)}", fontsize=10)
+    return fig
+
+
 # --- writing ---------------------------------------------------------------------------------
 
 def save_figure(fig: Figure, path: Path) -> None:
@@ -604,6 +735,15 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, gifs: bool = False,
         text = transfer_markdown(transfers, groups)
         write_atomic(out / "transfer.md", lambda tmp: tmp.write_text(text, encoding="utf-8"))
         written.append(out / "transfer.md")
+    failing = find_failures(dirs)
+    if failing:
+        text = robustness_markdown(failing, groups)
+        write_atomic(out / "robustness.md", lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        written.append(out / "robustness.md")
+        fig = fig_robustness(failing, groups)
+        if fig is not None:
+            save_figure(fig, out / "robustness.png")
+            written.append(out / "robustness.png")
     figures = (("fig4_reward.png", fig4_reward, "no training run with logged rewards"),
                ("fig5_awareness_maps.png", fig5_awareness_maps,
                 "no eval_maps.npz for " + "; ".join(map(fmt_config, FIG5_CONFIGS))),

@@ -67,8 +67,9 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
         metrics[f"reward_terms/{term}"] = float(per_episode)
     metrics["awareness/mean_Z"] = float(nxt["agents", "mean_z"].mean())
     metrics["connectivity/fraction_connected"] = float(nxt["connected"].float().mean())
-    metrics["connectivity/xi"] = float(connectivity_score(nxt["n_clusters"][..., 0], n_agents)
-                                       .mean())
+    n_alive = nxt["agents", "alive"][..., 0].sum(-1)
+    metrics["connectivity/xi"] = float(connectivity_score(nxt["n_clusters"][..., 0], n_agents,
+                                                          n_alive).mean())
     metrics["connectivity/mean_lambda2"] = float(nxt["lambda2"].mean())
     return metrics
 

@@ -36,6 +36,26 @@ def test_xi_rejects_impossible_cluster_counts():
         connectivity_score(torch.tensor([4]), 3)
 
 
+def test_xi_over_the_working_agents_hand_computed():
+    # working agents 3, 3, 2, 2 and clusters 1, 2, 1, 2: per step (3-1)/2, (3-2)/2, 1, 0
+    alive, clusters = torch.tensor([3, 3, 2, 2]), torch.tensor([1, 2, 1, 2])
+    assert connectivity_score(clusters, 3, alive).item() == pytest.approx(62.5)
+    # one agent left, or none: connected by definition
+    assert connectivity_score(torch.tensor([1, 0]), 3, torch.tensor([1, 0])).item() == 100.0
+    # all working: eq. (9) as it stands
+    seq = torch.tensor([1, 1, 2, 4, 1, 1, 2, 4])
+    assert connectivity_score(seq, 4, torch.full((8,), 4)).item() == pytest.approx(200 / 3)
+    with pytest.raises(ValueError, match="n_alive"):
+        connectivity_score(torch.tensor([3, 1]), 3, torch.tensor([2, 3]))
+
+
+@given(st.integers(2, 8), st.lists(st.integers(0, 1000), min_size=1, max_size=60))
+def test_xi_over_all_working_agents_is_eq_9(n, raw):
+    seq = torch.tensor([1 + r % n for r in raw])
+    assert connectivity_score(seq, n, torch.full_like(seq, n)).item() == pytest.approx(
+        connectivity_score(seq, n).item())
+
+
 @given(st.integers(2, 8), st.lists(st.integers(0, 1000), min_size=1, max_size=60))
 def test_xi_bounds_and_monotone_in_fewer_clusters(n, raw):
     seq = torch.tensor([1 + r % n for r in raw])
@@ -54,3 +74,6 @@ def test_table1_uses_the_agent_with_the_highest_mean_awareness():
     assert out["mean_awareness"].item() == pytest.approx(0.5)
     assert out["min_awareness"].item() == pytest.approx(0.2)
     assert out["max_awareness"].item() == pytest.approx(0.9)
+    only_0 = table1_awareness(z_mean, z_final, torch.tensor([[True, False]]))  # 1 failed
+    assert only_0["best_agent"].tolist() == [0]
+    assert only_0["mean_awareness"].item() == pytest.approx(0.2)

@@ -283,3 +283,25 @@ def test_the_transfer_table_puts_a_policy_at_each_m_beside_the_baselines(tmp_pat
         "0.800 / 95.0"]
     assert row_cells(table, "| greedy (baseline)") == ["greedy (baseline)", "5", "15",
                                                        "0.300 / 50.0", "—"]
+
+
+def test_the_robustness_table_puts_each_method_under_0_1_2_failures(tmp_path):
+    root = tmp_path / "fail"
+    config = (6, 7.0, 5.0)
+    for k, z in ((0, [0.8, 0.8, 0.8]), (1, [0.7, 0.7, 0.7]), (2, [0.6, 0.6, 0.6])):
+        run = make_run(root, f"greedy_fail{k}", "greedy", config, training=False,
+                       mean_awareness=z, connectivity_score=[100.0] * 3,
+                       **({} if k == 0 else {"awareness_before_failure": [0.8] * 3,
+                                             "awareness_after_failure": [z[0] - 0.1] * 3}))
+        result = json.loads((run / "results.json").read_text())
+        result["config"]["eval"] = {"failures": k, "failure_step": 250}
+        (run / "results.json").write_text(json.dumps(result))
+    written = report.write_report([root], tmp_path / "out", log=lambda *_: None)
+    assert tmp_path / "out" / "robustness.md" in written
+    text = (tmp_path / "out" / "robustness.md").read_text()
+    assert "at step 250" in text and "## N = 6, σ = 7 m, R = 5 m" in text
+    assert row_cells(text, "| greedy (baseline)") == [
+        "greedy (baseline)", "0.800 / 100.0", "0.700 / 100.0 (0.800 → 0.600)",
+        "0.600 / 100.0 (0.800 → 0.500)"]
+    table1 = (tmp_path / "out" / "table1.md").read_text()  # only the run without failures
+    assert "0.8000" in table1 and "0.7000" not in table1

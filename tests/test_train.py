@@ -286,6 +286,7 @@ def test_the_evaluation_counts_only_cells_without_obstacles():
     stats = {"z_mean": torch.full((1, 4, 1), 0.5), "z_final": torch.tensor([[[0.0, 0.9, 1.0]]]),
              "revisit_age": torch.tensor([[[9.0, 1.0, 2.0]]]),
              "n_clusters": torch.ones(1, 4, dtype=torch.long), "lambda2": torch.zeros(1, 4),
+             "alive": torch.ones(1, 4, 1, dtype=torch.bool),
              "collided": torch.zeros(1, 4, 1, dtype=torch.bool), "reward": torch.zeros(1, 4, 1)}
     result = summarise(stats, 1, free=torch.tensor([False, True, True]))  # cell 0 blocked
     assert result["min_awareness"] == pytest.approx(0.9)

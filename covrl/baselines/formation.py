@@ -20,7 +20,8 @@ Followers step toward their slots, along the axis with the larger gap first. Eve
 its move only where the shield's mask allows it, else the other axis toward its goal, else
 holds (the leader waits for its row). So with collision resolution off (the evaluation
 setting) a connected team stays connected by the shield's guarantee. Like the greedy
-baseline, it reads every agent's position.
+baseline, it reads every agent's position. Where agents fail (``("agents", "alive")``), the
+first working agent leads and the others take the slots in their order among the working.
 """
 
 from __future__ import annotations
@@ -64,7 +65,6 @@ class FormationBaseline(TensorDictModuleBase):
         self.y_bot = min(max(1, sigma), p.height - 1)
         self.y_top = max(self.y_bot, p.height - 1 - sigma)
         self.register_buffer("lanes", x.to(env.device))
-        self.register_buffer("slot", (torch.arange(n) * spacing).to(env.device))
 
     def leader_move(self, position: torch.Tensor) -> torch.Tensor:
         """The tour's move from the leader's cells ``[B, 2]`` -> ``[B]``."""
@@ -87,9 +87,15 @@ class FormationBaseline(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
-        leader = position[:, 0]
-        target = leader.unsqueeze(1) + torch.stack(
-            (self.slot, torch.zeros_like(self.slot)), -1)  # [B, N, 2]
+        b, n, _ = position.shape
+        alive = td.get(("agents", "alive"), None)
+        alive = torch.ones(b, n, dtype=torch.bool, device=position.device) if alive is None \
+            else alive[..., 0]
+        rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
+        lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
+        leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]
+        slot = self.spacing * rank.clamp_min(0)
+        target = leader.unsqueeze(1) + torch.stack((slot, torch.zeros_like(slot)), -1)
         gap = target - position
         along_x = torch.where(gap[..., 0] > 0, EAST, WEST)
         along_y = torch.where(gap[..., 1] > 0, NORTH, SOUTH)
@@ -100,9 +106,9 @@ class FormationBaseline(TensorDictModuleBase):
         second_ok = torch.where(x_first, gap[..., 1] != 0, gap[..., 0] != 0)
         first = torch.where(moving, first, HOLD)
         second = torch.where(moving & second_ok, second, HOLD)
-        first[:, 0] = self.leader_move(leader)
-        second[:, 0] = HOLD
-        allowed = action_mask(position, self.width, self.height, self.comm_d2)
+        first = torch.where(lead, self.leader_move(leader).unsqueeze(-1), first)
+        second = torch.where(lead, HOLD, second)
+        allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
         ok_first = allowed.gather(-1, first.unsqueeze(-1)).squeeze(-1)
         ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
         action = torch.where(ok_first, first, torch.where(ok_second, second, HOLD))

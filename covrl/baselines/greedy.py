@@ -25,7 +25,8 @@ connected team stays connected forever. When the team is not connected nothing i
 
 Unlike the learned policies, which see only their own position and map, this controller
 reads the positions of all agents (the premise of connectivity maintenance): it is a
-baseline with more information than the policies it is compared with.
+baseline with more information than the policies it is compared with. Failed agents
+(``("agents", "alive")``, where the env reports it) are left out of the graph it keeps.
 """
 
 from __future__ import annotations
@@ -40,10 +41,12 @@ from covrl.envs.dynamics import comm_graph, free_cells, graph, move
 HOLD = 4
 
 
-def connected(position: torch.Tensor, comm_d2: int) -> torch.Tensor:
-    """Whether each graph is connected: ``[..., N, 2]`` -> ``[...]``."""
+def connected(position: torch.Tensor, comm_d2: int, alive: torch.Tensor) -> torch.Tensor:
+    """Whether the working agents (``alive [B, N]``) of each graph are connected:
+    ``[B, ..., N, 2]`` -> ``[B, ...]``."""
     lead, (n, _) = position.shape[:-2], position.shape[-2:]
-    return graph(position.reshape(-1, n, 2), comm_d2).connected.view(lead)
+    working = alive.view(alive.shape[0], *(1,) * (len(lead) - 1), n).expand(*lead, n)
+    return graph(position.reshape(-1, n, 2), comm_d2, working.reshape(-1, n)).connected.view(lead)
 
 
 class GreedyBaseline(TensorDictModuleBase):
@@ -80,6 +83,9 @@ class GreedyBaseline(TensorDictModuleBase):
         position = td.get(("agents", "position"))
         z = td.get(("agents", "z")).flatten(2)
         b, n, _ = position.shape
+        alive = td.get(("agents", "alive"), None)
+        alive = torch.ones(b, n, dtype=torch.bool, device=position.device) if alive is None \
+            else alive[..., 0]
         gap = self.targets(position, z) - position  # [B, N, 2]
 
         # Cells after each of the five moves [B, N, 5, 2]; a move out of D or into an
@@ -92,7 +98,7 @@ class GreedyBaseline(TensorDictModuleBase):
         progress = (gap.unsqueeze(2) * step).sum(-1)  # [B, N, 5], |gap on the axis| if > 0
         not_hold = (self.actions != HOLD).long()
 
-        was_connected = connected(position, self.comm_d2)  # [B]
+        was_connected = connected(position, self.comm_d2, alive)  # [B]
         chosen = position.clone()
         action = torch.empty((b, n), dtype=torch.long, device=position.device)
         # Agents decide in index order, each seeing the earlier agents' choices: the
@@ -100,12 +106,12 @@ class GreedyBaseline(TensorDictModuleBase):
         for i in range(n):
             trial = chosen.unsqueeze(1).repeat(1, 5, 1, 1)  # [B, 5, N, 2]
             trial[:, :, i] = candidate[:, i]
-            ok = connected(trial, self.comm_d2) | ~was_connected.unsqueeze(-1)  # [B, 5]
+            ok = connected(trial, self.comm_d2, alive) | ~was_connected.unsqueeze(-1)  # [B, 5]
             # No allowed move toward the target: step toward the neighbours rather than hold
             # (see the module docstring); holding wins ties, so a move into the boundary is
             # never taken.
             offset = candidate[:, i].unsqueeze(2) - chosen.unsqueeze(1)  # [B, 5, N, 2]
-            linked = comm_graph(chosen, self.comm_d2)[:, i].unsqueeze(1)  # [B, 1, N]
+            linked = comm_graph(chosen, self.comm_d2, alive)[:, i].unsqueeze(1)  # [B, 1, N]
             pull = ((offset * offset).sum(-1) * linked).sum(-1)  # [B, 5]
             key = torch.where(progress[:, i] > 0, -progress[:, i], 2 * pull + not_hold)
             action[:, i] = key.masked_fill(~ok, torch.iinfo(key.dtype).max).argmin(-1)

@@ -40,7 +40,11 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     ``("agents", "position") [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness")
     [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its five terms under
     ``("agents", "info")``, ``("agents", "collided") [B, N, 1]`` (the flag of 8e),
-    ``lambda2``, ``connected``, ``n_clusters`` and the done flags ``[B, 1]``. Options add
+    ``("agents", "alive") [B, N, 1]`` (False once an agent has failed), ``lambda2``,
+    ``connected``, ``n_clusters`` (over the working agents) and the done flags ``[B, 1]``.
+    Reset inputs: ``("agents", "position") [B, N, 2]`` (else drawn by ``init``) and
+    ``("agents", "failure_step") [B, N]`` int (the step at which each agent fails, -1 never;
+    else drawn from ``failure_prob``, by default never). Options add
     ``("agents", "action_mask") [B, N, 5]`` (``shield=True``), ``("agents", "local_view")``
     (``view_radius > 0``) and ``("agents", "coarse_view")`` (``coarse_size > 0``).
     """
@@ -121,13 +125,14 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
                                  shape=(*agents, 2), dtype=torch.int64, device=self.device),
                 awareness=Unbounded((*agents, h, w), device=self.device),
                 collided=Binary(n=1, shape=(*agents, 1), dtype=torch.bool, device=self.device),
+                alive=Binary(n=1, shape=(*agents, 1), dtype=torch.bool, device=self.device),
                 info=Composite({k: Unbounded((*agents, 1), device=self.device)
                                 for k in REWARD_TERMS}, shape=agents),
                 shape=agents,
             ),
             lambda2=Unbounded((b, 1), device=self.device),
             connected=Binary(n=1, shape=(b, 1), dtype=torch.bool, device=self.device),
-            n_clusters=Bounded(low=1, high=n, shape=(b, 1), dtype=torch.int64,
+            n_clusters=Bounded(low=0, high=n, shape=(b, 1), dtype=torch.int64,
                                device=self.device),
             shape=(b,),
         )
@@ -157,13 +162,25 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             position = self._check_positions(given.to(self.device))
         else:
             position = dynamics.initial_positions(b, self.params, self._generator, self.device)
-        fresh = dynamics.initial_state(position, self.params)
+        failure_step = None if tensordict is None else tensordict.get(
+            ("agents", "failure_step"), None)
+        if failure_step is not None:
+            failure_step = self._check_failure_steps(failure_step.to(self.device))
+        else:
+            failure_step = dynamics.failure_steps(b, self.params, self._generator, self.device)
+        fresh = dynamics.initial_state(position, self.params, failure_step)
         if self.state is None or mask.all():
             self.state = fresh
         else:
+            old = self.state
+            if (fresh.failure_step is None) != (old.failure_step is None):  # one can fail
+                never = torch.full((b, self.n_agents), dynamics.NEVER_FAILS, device=self.device)
+                fresh, old = (s if s.failure_step is not None else s._replace(failure_step=never)
+                              for s in (fresh, old))
             self.state = CoverageState(*(
-                torch.where(mask.view(-1, *([1] * (new.dim() - 1))), new, old)
-                for new, old in zip(fresh, self.state, strict=True)
+                None if new is None else
+                torch.where(mask.view(-1, *([1] * (new.dim() - 1))), new, kept)
+                for new, kept in zip(fresh, old, strict=True)
             ))
         return self._tensordict(self.state, dynamics.reset_outputs(self.state, self.params))
 
@@ -189,6 +206,17 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
                              f"on cell {position[env, i].tolist()}; agents must start on "
                              f"distinct cells")
         return position
+
+    def _check_failure_steps(self, failure_step: torch.Tensor) -> torch.Tensor:
+        b, n = self.batch_size[0], self.n_agents
+        if failure_step.shape != (b, n) or failure_step.is_floating_point():
+            raise ValueError(f"('agents', 'failure_step') has shape {tuple(failure_step.shape)} "
+                             f"and dtype {failure_step.dtype}; expected integers "
+                             f"[num_envs, n_agents] = [{b}, {n}]")
+        if (failure_step < dynamics.NEVER_FAILS).any():
+            raise ValueError(f"('agents', 'failure_step') must be -1 (never) or a step >= 0; "
+                             f"got {failure_step.min().item()}")
+        return failure_step.long()
 
     def _check_action(self, action: torch.Tensor) -> torch.Tensor:
         b, n = self.batch_size[0], self.n_agents
@@ -220,6 +248,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             "position": state.position,
             "awareness": state.awareness,
             "collided": out["collided"].unsqueeze(-1),
+            "alive": out["alive"].unsqueeze(-1),
             "info": unsafe({k: out[k].unsqueeze(-1) for k in REWARD_TERMS}, batch_size=(b, n),
                            device=device),
             **{k: out[k] for k in OPTIONAL_KEYS if k in out},

@@ -72,6 +72,7 @@ class CoverageParams:
     view_radius: int = 0                       # output local_view of this radius; 0: off
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
     obstacles: tuple[tuple[bool, ...], ...] | str | None = None  # [H][W], True: blocked
+    failure_prob: float = 0.0                  # chance an agent fails, per agent and step
     width: int = field(init=False)
     height: int = field(init=False)
     sensing_radii: tuple[float, ...] = field(init=False)  # sigma_i, one per agent
@@ -97,6 +98,7 @@ class CoverageParams:
             _require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
         per_agent = {name: self._per_agent(name) for name in ("sensing_radius", "beta")}
         _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
+        _require(0 <= self.failure_prob <= 1, "failure_prob", self.failure_prob, "in [0, 1]")
         self._decay_map()
         n_free = self._obstacle_map()
         _require(self.init in INITS, "init", self.init, f"one of {INITS}")
@@ -223,7 +225,10 @@ class CoverageState(NamedTuple):
 
     position: [B, N, 2] int64 ``(x, y)``; awareness: [B, N, H, W] float32, the raw zeta;
     last_visit: [B, N, H, W] int32, the record tau-bar of (4); z_sum: [B, N] float32, sum of
-    Z over cells (what r_A of (8a) differences); step: [B] int64, the time index k.
+    Z over cells (what r_A of (8a) differences); step: [B] int64, the time index k;
+    failure_step: [B, N] int64, the step at which each agent fails (-1: never; see
+    :func:`alive`), or None where no agent can fail: the step then does none of the work
+    failures need (the paper's step, as fast as before).
     """
 
     position: torch.Tensor
@@ -231,6 +236,35 @@ class CoverageState(NamedTuple):
     last_visit: torch.Tensor
     z_sum: torch.Tensor
     step: torch.Tensor
+    failure_step: torch.Tensor | None
+
+
+NEVER_FAILS = -1
+HOLD = 4  # the action index of "stay" in eq. (6)
+
+
+def alive(failure_step: torch.Tensor | None, step: torch.Tensor) -> torch.Tensor | None:
+    """Which agents work at time index ``k`` (``step [B]``): ``[B, N]`` bool (None: all, no
+    failure scheduled). An agent with ``failure_step = s >= 0`` makes steps 1 .. s-1 and
+    fails at step s: from then on it holds, senses nothing, has no links and its maps stay
+    as they were (docs/model.md)."""
+    if failure_step is None:
+        return None
+    return (failure_step < 0) | (step.unsqueeze(-1) < failure_step)
+
+
+def failure_steps(b: int, p: CoverageParams, generator: torch.Generator,
+                  device) -> torch.Tensor | None:
+    """Failure steps ``[B, N]`` for ``failure_prob``: a failure with probability p at each
+    step, independently, is a geometric first failure step ``T >= 1``, drawn here once per
+    episode so that the step stays a pure function (None where p = 0: no failures)."""
+    if p.failure_prob == 0:
+        return None
+    if p.failure_prob == 1:
+        return torch.ones((b, p.n_agents), dtype=torch.long, device=device)
+    u = torch.rand(b, p.n_agents, generator=generator, device=device, dtype=torch.float64)
+    first = torch.floor(torch.log1p(-u) / math.log1p(-p.failure_prob)) + 1
+    return first.clamp_max(2**62).long()
 
 
 def move(position: torch.Tensor, action: torch.Tensor, free: torch.Tensor):
@@ -248,21 +282,34 @@ def move(position: torch.Tensor, action: torch.Tensor, free: torch.Tensor):
     return torch.where(allowed.unsqueeze(-1), target, position), ~allowed
 
 
-def collision_flags(position: torch.Tensor, collision_d2: int) -> torch.Tensor:
-    """Flag of (8e): agent i is within the collision distance of some j != i. ``[B, N]``."""
+def pair_alive(alive: torch.Tensor) -> torch.Tensor:
+    """``[B, N, N]``: both agents of the pair work."""
+    return alive.unsqueeze(-1) & alive.unsqueeze(-2)
+
+
+def collision_flags(position: torch.Tensor, collision_d2: int,
+                    alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Flag of (8e): agent i is within the collision distance of some j != i. ``[B, N]``.
+    A failed agent (``alive [B, N]`` False) has left the mission: it collides with nobody."""
     close = pairwise_sq_dist(position) <= collision_d2
-    return (close & off_diagonal(position.shape[1], position.device)).any(-1)
+    close = close & off_diagonal(position.shape[1], position.device)
+    return (close if alive is None else close & pair_alive(alive)).any(-1)
 
 
-def resolve_collisions(position: torch.Tensor, free: torch.Tensor) -> torch.Tensor:
+def resolve_collisions(position: torch.Tensor, free: torch.Tensor,
+                       alive: torch.Tensor | None = None) -> torch.Tensor:
     """Section III-B-1: one ordered pass; an agent on the cell of an earlier (already
     resolved) agent moves north-east if that is a free cell of D, else south-west, else
-    stays. ``free [H, W]``: cells without obstacles."""
+    stays. ``free [H, W]``: cells without obstacles; failed agents (``alive [B, N]`` False)
+    take no part."""
     height, width = free.shape
     resolved = [position[:, 0]]
     for i in range(1, position.shape[1]):
         here = position[:, i]
-        clash = (torch.stack(resolved, 1) == here.unsqueeze(1)).all(-1).any(-1, keepdim=True)
+        same = (torch.stack(resolved, 1) == here.unsqueeze(1)).all(-1)  # [B, i]
+        if alive is not None:
+            same &= alive[:, :i] & alive[:, i:i + 1]
+        clash = same.any(-1, keepdim=True)
         ne, sw = here + 1, here - 1
         ne_in = (ne[:, 0] < width) & (ne[:, 1] < height)
         ne_ok = ne_in & free[ne[:, 1].clamp_max(height - 1), ne[:, 0].clamp_max(width - 1)]
@@ -273,10 +320,13 @@ def resolve_collisions(position: torch.Tensor, free: torch.Tensor) -> torch.Tens
     return torch.stack(resolved, 1)
 
 
-def comm_graph(position: torch.Tensor, comm_d2: int) -> torch.Tensor:
-    """Adjacency A of section II-A: ``a_ij = 1`` iff ``i != j`` and within R. ``[B, N, N]``."""
-    near = pairwise_sq_dist(position) <= comm_d2
-    return near & off_diagonal(position.shape[1], position.device)
+def comm_graph(position: torch.Tensor, comm_d2: int,
+               alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Adjacency A of section II-A: ``a_ij = 1`` iff ``i != j``, within R and both work
+    (``alive [B, N]``; a failed agent has no links). ``[B, N, N]``."""
+    linked = (pairwise_sq_dist(position) <= comm_d2) & off_diagonal(position.shape[1],
+                                                                     position.device)
+    return linked if alive is None else linked & pair_alive(alive)
 
 
 def reachability(adjacency: torch.Tensor) -> torch.Tensor:
@@ -288,18 +338,21 @@ def reachability(adjacency: torch.Tensor) -> torch.Tensor:
     return reach > 0
 
 
-def n_clusters(reach: torch.Tensor) -> torch.Tensor:
-    """Number of connected components ``[B]``: agents that reach no lower-indexed agent."""
+def n_clusters(reach: torch.Tensor, alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Number of connected components of the working agents ``[B]``: working agents that
+    reach no lower-indexed agent (0 when every agent has failed)."""
     n = reach.shape[-1]
     lower = torch.ones(n, n, dtype=torch.bool, device=reach.device).tril(-1)
-    return (~(reach & lower).any(-1)).sum(-1)
+    first = ~(reach & lower).any(-1)
+    return (first if alive is None else first & alive).sum(-1)
 
 
 class Graph(NamedTuple):
     """The communication graph of section II-A on one set of positions.
 
     adjacency: [B, N, N] bool, A without the diagonal; reach: [B, N, N] bool, the transitive
-    closure of A + I; connected: [B] bool, one component (decided exactly, not from lambda_2).
+    closure of A + I; connected: [B] bool, the working agents form one component (decided
+    exactly, not from lambda_2; a team of one or none is connected).
     """
 
     adjacency: torch.Tensor
@@ -307,28 +360,41 @@ class Graph(NamedTuple):
     connected: torch.Tensor
 
 
-def graph(position: torch.Tensor, comm_d2: int) -> Graph:
-    """Adjacency, reachability and connectedness of positions ``[B, N, 2]``."""
-    adjacency = comm_graph(position, comm_d2)
+def graph(position: torch.Tensor, comm_d2: int, alive: torch.Tensor | None = None) -> Graph:
+    """Adjacency, reachability and connectedness of positions ``[B, N, 2]``, over the
+    working agents (``alive [B, N]``; None: all)."""
+    adjacency = comm_graph(position, comm_d2, alive)
     reach = reachability(adjacency)
-    return Graph(adjacency, reach, reach.flatten(1).all(-1))
+    pairs = reach if alive is None else reach | ~pair_alive(alive)  # pairs that must link
+    return Graph(adjacency, reach, pairs.flatten(1).all(-1))
 
 
-def fiedler(adjacency: torch.Tensor, connected: torch.Tensor) -> torch.Tensor:
-    """lambda_2 of ``L = Delta - A`` ``[B]``; exactly 0 where the graph is disconnected, so
-    that connected <=> lambda_2 > 0 holds without an eigenvalue tolerance."""
+def fiedler(adjacency: torch.Tensor, connected: torch.Tensor,
+            alive: torch.Tensor | None = None) -> torch.Tensor:
+    """lambda_2 of ``L = Delta - A`` over the working agents ``[B]``; exactly 0 where that
+    graph is disconnected or has fewer than two agents, so that connected <=> lambda_2 > 0
+    holds without an eigenvalue tolerance for two agents or more.
+
+    A failed agent has no links; its diagonal entry is set to N + 1, above every eigenvalue of
+    a Laplacian on N nodes (at most N), so that the two smallest eigenvalues are those of the
+    working agents' Laplacian."""
     n = adjacency.shape[-1]
     if n == 1:
         return torch.zeros(adjacency.shape[0], device=adjacency.device)
     a = adjacency.float()
-    laplacian = torch.diag_embed(a.sum(-1)) - a
-    lambda2 = torch.linalg.eigvalsh(laplacian)[:, 1]
+    degree = a.sum(-1)
+    if alive is not None:
+        degree = degree + (~alive).float() * (n + 1)
+        connected = connected & (alive.sum(-1) >= 2)
+    lambda2 = torch.linalg.eigvalsh(torch.diag_embed(degree) - a)[:, 1]
     return torch.where(connected, lambda2, torch.zeros_like(lambda2))
 
 
-def sense(position: torch.Tensor, width: int, height: int, sense_d2) -> torch.Tensor:
+def sense(position: torch.Tensor, width: int, height: int, sense_d2,
+          alive: torch.Tensor | None = None) -> torch.Tensor:
     """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta_i where True.
-    ``sense_d2``: each agent's squared radius in cells, ``N`` ints.
+    ``sense_d2``: each agent's squared radius in cells, ``N`` ints; a failed agent
+    (``alive [B, N]`` False) senses nothing.
 
     Works on flat cells with float coordinates: a fused kernel then runs one vector loop
     over all ``M`` cells instead of a masked tail on every row. Exact for ``M < 2**22``,
@@ -341,7 +407,10 @@ def sense(position: torch.Tensor, width: int, height: int, sense_d2) -> torch.Te
     dx = x - pos[..., 0, None]  # [B, N, M]
     dy = y - pos[..., 1, None]
     radius2 = torch.tensor(sense_d2, device=position.device, dtype=torch.float32)
-    return (dx * dx + dy * dy <= radius2.view(-1, 1)).unflatten(-1, (height, width))
+    disk = dx * dx + dy * dy <= radius2.view(-1, 1)
+    if alive is not None:
+        disk = disk & alive.unsqueeze(-1)
+    return disk.unflatten(-1, (height, width))
 
 
 def _links(neighbourhood: torch.Tensor, extra: int):
@@ -380,7 +449,8 @@ def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> to
 
 def update_awareness(awareness, gain, neighbourhood, alpha):
     """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j`` (``gain``, from
-    :func:`sensing_gain`); ``alpha`` a number or one per cell, ``[H][W]``.
+    :func:`sensing_gain`); ``alpha`` a number or a tensor that broadcasts to the maps (one
+    per cell ``[H, W]``; 0 for a failed agent, whose map then stays as it is).
 
     Floored at float32's smallest normal number so that ``zeta > 0`` of (3) survives
     underflow over long episodes; the decay's input is floored too, so that no product is a
@@ -447,17 +517,18 @@ def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T:
 
 
 def reward_terms(p: CoverageParams, gain, explore, connected, out_of_bounds,
-                 collided) -> dict[str, torch.Tensor]:
+                 collided, alive) -> dict[str, torch.Tensor]:
     """Eqs. (8a)-(8e), each ``[B, N]``; (8f) is their sum. ``gain [B, N]``: the change of
-    the summed Z that (8a) weighs."""
+    the summed Z that (8a) weighs. A failed agent (``alive [B, N]`` False) gets 0."""
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
-    return {
+    terms = {
         "awareness_gain": p.h_A * gain,
         "exploration": p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32),
         "connectivity": connectivity.expand_as(gain),
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
     }
+    return terms if alive is None else {k: torch.where(alive, v, 0.0) for k, v in terms.items()}
 
 
 def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height: int):
@@ -473,10 +544,12 @@ def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height:
 def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
     """What the env reports about a state, after a step or a reset: ``observation
     [B, N, 2+M]``, ``z [B, N, H, W]``, its sum ``z_sum`` and mean ``mean_z`` over the cells
-    without obstacles ``[B, N]``, ``lambda2 [B]``, ``connected [B]``, ``n_clusters [B]``,
-    ``truncated [B]``, and where the options ask for them ``action_mask [B, N, 5]``
-    (:mod:`covrl.envs.shield`), ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`).
-    ``g`` is the graph on ``state.position``."""
+    without obstacles ``[B, N]``, ``alive [B, N]``, ``lambda2 [B]``, ``connected [B]``,
+    ``n_clusters [B]`` (the last three over the working agents), ``truncated [B]``, and where
+    the options ask for them ``action_mask [B, N, 5]`` (:mod:`covrl.envs.shield`),
+    ``local_view`` and ``coarse_view`` (:mod:`covrl.envs.views`). ``g`` is the graph on
+    ``state.position`` (over the working agents)."""
+    working = alive(state.failure_step, state.step)
     observation, z = observe(state.position, state.awareness, p.width, p.height)
     z_sum = (z * free_cells(p, z.device)).flatten(2).sum(-1)  # obstacles are no coverage
     out = {
@@ -484,13 +557,15 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
         "z": z,
         "z_sum": z_sum,
         "mean_z": z_sum / p.n_free,
-        "lambda2": fiedler(g.adjacency, g.connected),
+        "alive": torch.ones_like(z_sum, dtype=torch.bool) if working is None else working,
+        "lambda2": fiedler(g.adjacency, g.connected, working),
         "connected": g.connected,
-        "n_clusters": n_clusters(g.reach),
+        "n_clusters": n_clusters(g.reach, working),
         "truncated": state.step >= p.max_steps,
     }
     if p.shield:
-        out["action_mask"] = shield.action_mask(state.position, p.width, p.height, p.comm_d2)
+        out["action_mask"] = shield.action_mask(state.position, p.width, p.height, p.comm_d2,
+                                                working)
     if p.view_radius:
         out["local_view"] = views.local_view(state.position, z, g.adjacency, p.view_radius)
     if p.coarse_size:
@@ -501,13 +576,16 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
 def reset_outputs(state: CoverageState, p: CoverageParams) -> dict[str, torch.Tensor]:
     """:func:`outputs` of a fresh state, with its collision flags and zero reward terms."""
     zeros = torch.zeros(state.z_sum.shape, device=state.z_sum.device)
-    return {**outputs(state, graph(state.position, p.comm_d2), p),
-            "collided": collision_flags(state.position, p.collision_d2),
+    working = alive(state.failure_step, state.step)
+    return {**outputs(state, graph(state.position, p.comm_d2, working), p),
+            "collided": collision_flags(state.position, p.collision_d2, working),
             **{k: zeros for k in REWARD_TERMS}}
 
 
-def initial_state(position: torch.Tensor, p: CoverageParams) -> CoverageState:
-    """The state at k = 0 for given positions ``[B, N, 2]``."""
+def initial_state(position: torch.Tensor, p: CoverageParams,
+                  failure_step: torch.Tensor | None = None) -> CoverageState:
+    """The state at k = 0 for given positions ``[B, N, 2]`` and failure steps ``[B, N]``
+    (None: no agent fails)."""
     b = position.shape[0]
     shape = (b, p.n_agents, p.height, p.width)
     awareness = torch.full(shape, p.zeta0, device=position.device)
@@ -518,6 +596,7 @@ def initial_state(position: torch.Tensor, p: CoverageParams) -> CoverageState:
         last_visit=torch.full(shape, NEVER, dtype=torch.int32, device=position.device),
         z_sum=z_sum,
         step=torch.zeros(b, dtype=torch.long, device=position.device),
+        failure_step=failure_step,
     )
 
 
@@ -528,24 +607,31 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     ``[B, N]``, ``reward [B, N]`` and ``collided [B, N]``.
     """
     k = state.step + 1
+    working = alive(state.failure_step, k)  # a failed agent holds, and is out of the graph
     free = free_cells(p, state.position.device)
+    if working is not None:
+        action = torch.where(working, action, HOLD)
     position, out_of_bounds = move(state.position, action, free)
-    collided = collision_flags(position, p.collision_d2)
+    collided = collision_flags(position, p.collision_d2, working)
     if p.collision_resolution:
-        position = resolve_collisions(position, free)
+        position = resolve_collisions(position, free, working)
 
-    g = graph(position, p.comm_d2)
+    g = graph(position, p.comm_d2, working)
     if p.consensus == "component":
         neighbourhood = g.reach
     else:
         neighbourhood = g.adjacency | ~off_diagonal(p.n_agents, position.device)
 
-    sensed = sense(position, p.width, p.height, p.sense_d2)
+    sensed = sense(position, p.width, p.height, p.sense_d2, working)
     gain = sensing_gain(sensed, neighbourhood, p.betas)
-    awareness = update_awareness(state.awareness, gain, neighbourhood, p.decay)
+    # a failed agent has only itself as neighbour and senses nothing: with no decay its
+    # maps (awareness and last-visit record) stay as they were
+    decay = p.decay if working is None else \
+        torch.as_tensor(p.decay, device=position.device) * working[..., None, None]
+    awareness = update_awareness(state.awareness, gain, neighbourhood, decay)
     last_visit = update_last_visit(state.last_visit, gain, neighbourhood, k)
 
-    new = CoverageState(position, awareness, last_visit, state.z_sum, k)
+    new = CoverageState(position, awareness, last_visit, state.z_sum, k, state.failure_step)
     out = outputs(new, g, p)
     z_sum = out["z_sum"]
     if p.reward == "team":
@@ -554,7 +640,7 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     else:
         gain = z_sum - state.z_sum
         explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
-    terms = reward_terms(p, gain, explore, g.connected, out_of_bounds, collided)
+    terms = reward_terms(p, gain, explore, g.connected, out_of_bounds, collided, working)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
 

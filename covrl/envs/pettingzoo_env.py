@@ -4,8 +4,9 @@ For the MARL ecosystem outside TorchRL (RLlib, CleanRL-style scripts, anything t
 PettingZoo). Agents are ``"agent_0" ... "agent_{N-1}"``; each acts with ``Discrete(5)`` (eq. 6:
 north, south, east, west, hold) and observes ``Box(0, 1, (2 + W*H,), float32)``, the paper's
 observation (own normalised position, then own Z map). Rewards are eq. (8) per agent; an
-episode ends by truncation after ``max_steps`` (it never terminates). ``infos`` carry the
-reward terms and the team's ``lambda2``, ``connected`` and ``n_clusters``.
+episode ends by truncation after ``max_steps``. An agent that fails (``failure_prob``)
+terminates and leaves ``agents``; the others go on. ``infos`` carry the reward terms and the
+team's ``lambda2``, ``connected`` and ``n_clusters``.
 
 It runs one env of a :class:`~covrl.envs.CoverageEnv` (``num_envs=1``), so its numbers are
 exactly the batched env's. Needs the ``pettingzoo`` extra (``pip install covrl[pettingzoo]``).
@@ -61,8 +62,9 @@ class CoverageParallelEnv(ParallelEnv):
         if seed is not None:
             self.env.set_seed(seed)
         self._td = self.env.reset()
-        self.agents = list(self.possible_agents)
-        return self._observations(self._td), {a: {} for a in self.agents}
+        alive = self._td["agents", "alive"][0, :, 0].tolist()
+        self.agents = [a for a, ok in zip(self.possible_agents, alive, strict=True) if ok]
+        return self._observations(self._td, self.agents), {a: {} for a in self.agents}
 
     def step(self, actions: dict):
         if self._td is None or not self.agents:
@@ -81,14 +83,18 @@ class CoverageParallelEnv(ParallelEnv):
         team = {k: out[k].item() for k in ("lambda2", "connected", "n_clusters")}
         infos = {a: {**team, **{k: agents["info", k][0, i, 0].item() for k in REWARD_TERMS}}
                  for i, a in enumerate(self.possible_agents)}
+        alive = dict(zip(self.possible_agents, agents["alive"][0, :, 0].tolist(), strict=True))
+        rewards = dict(zip(self.possible_agents, reward, strict=True))
         names = list(self.agents)
-        self.agents = [] if truncated else names
-        return (self._observations(out), dict(zip(names, reward, strict=True)),
-                {a: False for a in names}, {a: truncated for a in names}, infos)
+        self.agents = [] if truncated else [a for a in names if alive[a]]
+        return (self._observations(out, names), {a: rewards[a] for a in names},
+                {a: not alive[a] for a in names}, {a: truncated for a in names},
+                {a: infos[a] for a in names})
 
-    def _observations(self, td) -> dict[str, np.ndarray]:
+    def _observations(self, td, names) -> dict[str, np.ndarray]:
         obs = td["agents", "observation"][0].cpu().numpy().astype(np.float32)
-        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+        index = {a: i for i, a in enumerate(self.possible_agents)}
+        return {a: obs[index[a]] for a in names}
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None or self._td is None:

@@ -2,8 +2,8 @@
 
 A frame shows an agent's normalised awareness map Z of (7) (or the max over agents) as a heat
 map, the sensing disks of (2), the communication links of section II-A (green when the whole
-graph is connected, red otherwise) and the agents with their index. Axes are in metres; cell
-``(x, y)`` covers ``[x mu, (x + 1) mu] x [y mu, (y + 1) mu]``.
+graph is connected, red otherwise) and the agents with their index (grey once failed). Axes
+are in metres; cell ``(x, y)`` covers ``[x mu, (x + 1) mu] x [y mu, (y + 1) mu]``.
 
 Drawing goes through matplotlib's Agg canvas on a :class:`~matplotlib.figure.Figure` that is
 never registered with pyplot, so no screen and no global figure state are involved. A
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
+import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
@@ -29,6 +30,8 @@ from covrl.envs import dynamics
 CONNECTED_COLOUR = (0.10, 0.75, 0.10)
 DISCONNECTED_COLOUR = (0.90, 0.10, 0.10)
 SENSING_COLOUR = (1.00, 0.55, 0.00)
+AGENT_COLOUR = (0.0, 0.0, 0.0)
+FAILED_COLOUR = (0.55, 0.55, 0.55)
 AWARENESS_CMAP = "Blues"  # white -> dark blue: green and red links stand out on every Z
 DPI = 100
 MAP_INCHES = 4.0  # the longer side of the map
@@ -82,7 +85,8 @@ class FrameRenderer:
                       for radius in sensing_radii]
         self.links = ax.add_collection(LineCollection([], linewidths=2.5, zorder=3))
         self.markers = ax.scatter(np.zeros(self.n_agents), np.zeros(self.n_agents), s=150,
-                                  c="black", edgecolors="white", linewidths=1.0, zorder=4)
+                                  c=[AGENT_COLOUR] * self.n_agents, edgecolors="white",
+                                  linewidths=1.0, zorder=4)
         self.labels = [ax.text(0, 0, str(i), color="white", fontsize=7.5,
                                fontweight="bold", ha="center",
                                va="center", zorder=5) for i in range(self.n_agents)]
@@ -102,8 +106,9 @@ class FrameRenderer:
         """The frame of env ``env_index`` of one step's tensordict, ``[h, w, 3]`` uint8.
 
         ``td`` holds ``("agents", "position") [B, N, 2]`` and ``("agents", "awareness")
-        [B, N, H, W]`` (raw zeta). ``agent=None`` shows the max over agents of Z, an int that
-        agent's Z. ``step`` goes into the title when given.
+        [B, N, H, W]`` (raw zeta), and may hold ``("agents", "alive") [B, N, 1]``: failed
+        agents are drawn grey, without disk or links. ``agent=None`` shows the max over agents
+        of Z, an int that agent's Z. ``step`` goes into the title when given.
         """
         position = td.get(("agents", "position"))
         b = position.shape[0]
@@ -117,8 +122,11 @@ class FrameRenderer:
         z = dynamics.normalise(td.get(("agents", "awareness"))[env_index].float().cpu())
         z_map = z.amax(0) if agent is None else z[agent]
 
-        adjacency, _, connected = dynamics.graph(position, self.comm_d2)
-        lambda2 = dynamics.fiedler(adjacency, connected).item()
+        alive = td.get(("agents", "alive"), None)
+        alive = torch.ones(1, self.n_agents, dtype=torch.bool) if alive is None \
+            else alive[env_index:env_index + 1, :, 0].cpu()
+        adjacency, _, connected = dynamics.graph(position, self.comm_d2, alive)
+        lambda2 = dynamics.fiedler(adjacency, connected, alive).item()
 
         centre = (position[0].numpy() + 0.5) * self.mu  # [N, 2] metres
         i, j = np.nonzero(np.triu(adjacency[0].numpy(), 1))
@@ -126,8 +134,10 @@ class FrameRenderer:
         self.links.set_color(CONNECTED_COLOUR if connected.item() else DISCONNECTED_COLOUR)
         self.image.set_data(z_map.numpy())
         self.markers.set_offsets(centre)
-        for disk, label, c in zip(self.disks, self.labels, centre, strict=True):
+        self.markers.set_facecolors([AGENT_COLOUR if a else FAILED_COLOUR for a in alive[0]])
+        for disk, label, c, a in zip(self.disks, self.labels, centre, alive[0], strict=True):
             disk.set_center(c)
+            disk.set_visible(bool(a))
             label.set_position(c)
         shown = "max over agents" if agent is None else f"agent {agent}"
         when = "" if step is None else f"k = {step}   "

@@ -50,5 +50,6 @@ def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, com
         td = step_mdp(td)
     position = td["agents", "position"]
     offset = position - position[:, :1]
-    off_slot = (offset[..., 1].abs() + (offset[..., 0] - policy.slot).abs()).float()
+    slot = policy.spacing * torch.arange(n_agents)
+    off_slot = (offset[..., 1].abs() + (offset[..., 0] - slot).abs()).float()
     assert (off_slot <= 2).float().mean() > 0.9

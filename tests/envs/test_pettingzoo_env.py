@@ -61,3 +61,16 @@ def test_rgb_frames():
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
         CoverageParallelEnv(render_mode="human", **SMALL)
+
+
+def test_failing_agents_terminate_and_leave_and_the_api_test_still_passes():
+    parallel_api_test(CoverageParallelEnv(seed=1, failure_prob=0.05, **SMALL), num_cycles=100)
+    env = CoverageParallelEnv(seed=1, failure_prob=0.2, **SMALL)
+    env.reset()
+    gone = set()
+    while env.agents:
+        _, rewards, terminated, _, _ = env.step({a: 4 for a in env.agents})
+        assert set(rewards) & gone == set()  # a failed agent reports nothing more
+        gone |= {a for a, t in terminated.items() if t}
+        assert set(env.agents) & gone == set()
+    assert gone  # with p = 0.2 over 20 steps some agent failed
