@@ -28,13 +28,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/train_speed.py
 
-# Table I: 24 trainings (2 at a time, one core each), the 36 baseline evaluations, the report.
+# Table I: the 48 baseline evaluations, then 144 trainings (2 recipes x 2 algorithms x 12
+# configurations x 3 seeds, 2 at a time, one core each, seed by seed), then the report.
+# Resumable: run it again and it goes on where it stopped (experiments/table1.sh).
 table1: $(STAMP)
-	$(BIN)/covrl-train -m experiment=table1 hydra/launcher=local threads=1
-	$(BIN)/covrl-baseline -m baseline=random,lawnmower,greedy \
-		env.n_agents=2,4,6 env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 \
-		hydra.sweep.dir=multirun/baselines
-	$(BIN)/covrl-report multirun/table1 multirun/baselines --out docs/results
+	bash experiments/table1.sh
 
 clean:
 	rm -rf $(VENV) outputs multirun runs

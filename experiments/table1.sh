@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Table I again (`make table1`): the four baselines on the twelve configurations, then both
+# recipes x IPPO/MAPPO x the twelve configurations, one training seed at a time (every cell
+# gets seed 0 before any gets seed 1, so a sweep cut short is still a whole table), then the
+# report. Resumable at any point: a finished run (results.json) is skipped and an interrupted
+# one resumes from its checkpoint. Spread it over machines with RECIPES / SEEDS and merge by
+# giving covrl-report every folder.
+#   bash experiments/table1.sh                      # everything (both recipes, seeds 0 1 2)
+#   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+recipes=${RECIPES:-paper covrl}
+seeds=${SEEDS:-0 1 2}
+bin=.venv/bin
+$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation env.n_agents=2,4,6 \
+  env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
+  hydra.sweep.dir=multirun/baselines hydra/launcher=local
+for seed in $seeds; do
+  for recipe in $recipes; do
+    $bin/covrl-train -m experiment=table1 recipe="$recipe" train.seed="$seed" \
+      hydra/launcher=local threads=1 logger=csv
+  done
+done
+$bin/covrl-report multirun/table1 multirun/baselines --out docs/results
