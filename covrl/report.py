@@ -17,6 +17,9 @@ configuration (N, sigma, R) and method; writes into ``OUTDIR`` (default ``./repo
 - ``fig6_awareness_over_time.png``: mean Z over time, mean +- 1 std over episodes, N = 2, 4, 6.
 - ``rollout_strip.png``: frames of one evaluation rollout of the better learned team at the
   paper preset (N = 4, sigma = 5, R = 15), or at the first configuration that has one.
+- ``aggregate.md`` and ``aggregate.png`` (:mod:`covrl.aggregate`), where two configurations
+  or more have learned runs and baselines: normalised scores over all configurations at once
+  (interquartile mean, performance profiles, probability of improvement; rliable).
 - ``transfer.md``, where there are ``covrl-evaluate env.n_agents=M`` results: policies
   trained on N agents run on M, beside the baselines at each M.
 - ``robustness.md``, where there are results of evaluations in which agents fail
@@ -26,14 +29,16 @@ configuration (N, sigma, R) and method; writes into ``OUTDIR`` (default ``./repo
   large, so they are not written by default, and ``docs/results/gifs/`` is ignored by git.
 A figure whose inputs are missing is skipped with a printed note.
 
-Confidence intervals: a covrl cell is ``mean +- h`` over the n = episodes x seeds evaluation
-episodes of a (configuration, method), pooled. ``h = t(0.975, n - 1) s / sqrt(n)`` is the
-half-width of the two-sided 95% t-interval, with ``s`` the sample standard deviation. SciPy is
-not a dependency, so ``t`` comes from a table for df <= 30 (exact to 1e-6) and, beyond, from
-the Cornish-Fisher expansion of the t quantile around the normal one (Abramowitz & Stegun
-26.7.5; error < 1e-8 for df > 30). With n = 1 there is no interval (``n/a``). Pooling treats
-episodes of different seeds as exchangeable; it is what the paper's "average over ten
-simulations" extends to several seeds.
+Confidence intervals: a covrl cell is ``mean +- h``, the two-sided 95% t-interval,
+``h = t(0.975, n - 1) s / sqrt(n)`` with ``s`` the sample standard deviation of n values. For a
+learned method with two training seeds or more the values are the seeds' means over their
+evaluation episodes (the seed is the unit of replication: episodes of one trained policy are
+not independent replications of the training); for one seed, and for a baseline (deterministic
+given the evaluation seed), they are the evaluation episodes, and the cell is marked ``ᵉ``.
+The spread over evaluation episodes is shown apart, in its own table. SciPy is not a
+dependency, so ``t`` comes from a table for df <= 30 (exact to 1e-6) and, beyond, from the
+Cornish-Fisher expansion of the t quantile around the normal one (Abramowitz & Stegun 26.7.5;
+error < 1e-8 for df > 30). With n = 1 there is no interval (``n/a``).
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ import statistics
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from datetime import datetime, timedelta
 from importlib import resources
 from pathlib import Path
 
@@ -296,6 +302,21 @@ def sample_size(runs: Sequence[Run]) -> str:
     return f"{len(runs)} runs, n = {len(pooled(runs, 'mean_awareness'))}"
 
 
+def seed_values(runs: Sequence[Run], key: str) -> tuple[list[float], bool]:
+    """The values a cell's interval is over, and whether they are seeds: each run's mean
+    over its episodes where there are two runs or more, else the episodes."""
+    if len(runs) >= 2:
+        means = [statistics.fmean(pooled([r], key)) for r in runs if pooled([r], key)]
+        return means, True
+    return pooled(runs, key), False
+
+
+def episode_sd(runs: Sequence[Run], key: str) -> float:
+    """The standard deviation over one run's evaluation episodes, averaged over the runs."""
+    sds = [statistics.stdev(v) for v in (pooled([r], key) for r in runs) if len(v) >= 2]
+    return statistics.fmean(sds) if sds else math.nan
+
+
 def table_block(config: Config, methods: dict[str, list[Run]], columns: Sequence[Column],
                 paper: dict[str, str] | None) -> list[str]:
     """Markdown rows of one configuration: the paper's row (if given), then one per method."""
@@ -307,13 +328,14 @@ def table_block(config: Config, methods: dict[str, list[Run]], columns: Sequence
         runs = methods[method]
         row = []
         for col in columns:
-            values = pooled(runs, col.key)
+            values, over_seeds = seed_values(runs, col.key)
             if not values:
                 row.append((math.nan, "—"))
                 continue
             mean, half = mean_ci(values)
             text = fmt_num(mean, col.digits) + " ± " + (
-                "n/a" if math.isnan(half) else fmt_num(half, col.digits))
+                "n/a" if math.isnan(half) else fmt_num(half, col.digits)) + (
+                "" if over_seeds else "ᵉ")
             row.append((round(mean, col.digits), text))
         cells.append((method_label(method), sample_size(runs), row))
     for j, col in enumerate(columns):
@@ -336,6 +358,26 @@ def table_header(columns: Sequence[Column]) -> list[str]:
     return ["| " + " | ".join(titles) + " |", "|" + "---|" * len(titles)]
 
 
+def sweep_time(runs: Sequence[Run]) -> str:
+    """The runs' total run time, the span from the first start to the last finish where the
+    runs record when they finished, and the machines they name."""
+    seconds = [r.result["wall_seconds"] for r in runs if "wall_seconds" in r.result]
+    if not seconds:
+        return ""
+    text = f"Run time: {sum(seconds) / 3600:.1f} h summed over the runs"
+    timed = [(datetime.fromisoformat(r.result["finished_at"]), r.result["wall_seconds"])
+             for r in runs if "finished_at" in r.result and "wall_seconds" in r.result]
+    if timed:
+        first = min(end - timedelta(seconds=s) for end, s in timed)
+        span = max(end for end, _ in timed) - first
+        text += (f"; the {len(timed)} that record their finish ran from {first:%Y-%m-%d %H:%M} "
+                 f"UTC over {span.total_seconds() / 3600:.1f} h of wall time")
+    machines = sorted({r.result["machine"] for r in runs if "machine" in r.result})
+    if machines:
+        text += "; on " + "; ".join(machines)
+    return text + "."
+
+
 def table1_markdown(groups: dict[Config, dict[str, list[Run]]],
                     paper: dict[Config, dict[str, str]]) -> str:
     runs = [r for methods in groups.values() for rs in methods.values() for r in rs]
@@ -349,14 +391,18 @@ def table1_markdown(groups: dict[Config, dict[str, list[Run]]],
         "simulations, no interval given).",
         "",
         "covrl cells: **mean ± half-width of the 95% confidence interval** (Student's t, "
-        "df = n − 1) over the n evaluation episodes of a configuration and method, pooled over "
-        "training seeds; the column *seeds × episodes* gives n. Awareness is that of the "
+        "df = n − 1). For a learned method with two training seeds or more, n is the number "
+        "of seeds and the values are each seed's mean over its evaluation episodes (the seed is "
+        "the unit of replication); cells marked ᵉ (one seed, or a baseline, deterministic given "
+        "the evaluation seed) are over the n evaluation episodes instead. The column *seeds × "
+        "episodes* gives both; the spread over episodes is in the last table. Awareness is "
+        "that of the "
         "agent with the highest mean awareness in each episode (Table I's agent); ξ is eq. (9), "
         "0–100. Bold: the best value of a column within a configuration (highest; lowest for "
         "revisit interval and collisions), ties at the printed precision all bold.",
         "",
-        f"{len(runs)} runs; covrl revisions: {', '.join(revisions) or 'none'}. Generated by "
-        "`covrl-report`.",
+        f"{len(runs)} runs; covrl revisions: {', '.join(revisions) or 'none'}. "
+        + sweep_time(runs) + " Generated by `covrl-report`.",
         "",
         "## Table I: awareness and connectivity",
         "",
@@ -378,6 +424,19 @@ def table1_markdown(groups: dict[Config, dict[str, list[Run]]],
     ]
     for config in sorted(groups):
         lines += table_block(config, groups[config], EXTRAS, None)
+    lines += ["", "## Spread over evaluation episodes", "",
+              "Standard deviation over the evaluation episodes of one run (one training seed, "
+              "or a baseline), averaged over the runs: how much one policy's score moves with "
+              "the initial conditions, apart from how much it moves with the training seed.",
+              "", "| N | σ (m) | R (m) | method | runs | sd of mean Z | sd of ξ |",
+              "|---|---|---|---|---|---|---|"]
+    for config in sorted(groups):
+        n, sigma, comm = config
+        for method in method_order(groups[config]):
+            runs = groups[config][method]
+            lines.append(f"| {n} | {sigma:g} | {comm:g} | {method_label(method)} | {len(runs)} "
+                         f"| {episode_sd(runs, 'mean_awareness'):.4f} | "
+                         f"{episode_sd(runs, 'connectivity_score'):.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -722,6 +781,7 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, gifs: bool = False,
                  gif_every: int = 1) -> list[Path]:
     """Every output of the report into ``out`` (GIFs only with ``gifs``); returns the paths
     written."""
+    from covrl import aggregate  # it builds on this module's readers
     runs = find_runs(dirs)
     if not runs:
         raise SystemExit("covrl-report: no results.json under " + ", ".join(map(str, dirs)))
@@ -735,6 +795,15 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, gifs: bool = False,
         text = transfer_markdown(transfers, groups)
         write_atomic(out / "transfer.md", lambda tmp: tmp.write_text(text, encoding="utf-8"))
         written.append(out / "transfer.md")
+    if len(aggregate.tasks_of(groups)) >= 2:
+        found = aggregate.estimates(groups)
+        text = aggregate.aggregate_markdown(groups, load_paper_table(), found)
+        write_atomic(out / "aggregate.md", lambda tmp: tmp.write_text(text, encoding="utf-8"))
+        written.append(out / "aggregate.md")
+        fig = aggregate.aggregate_figure(found)
+        if fig is not None:
+            save_figure(fig, out / "aggregate.png")
+            written.append(out / "aggregate.png")
     failing = find_failures(dirs)
     if failing:
         text = robustness_markdown(failing, groups)

@@ -5,9 +5,12 @@ config, writing the results atomically and printing the Table I row."""
 from __future__ import annotations
 
 import json
+import os
+import platform
 import subprocess
 import time
 from collections.abc import Callable
+from datetime import datetime, timezone
 from pathlib import Path
 
 import torch
@@ -45,9 +48,16 @@ def git_revision() -> str:
         return "unknown"
 
 
+def machine(device: str) -> str:
+    """What ran it, for the report: CPU count and architecture, torch's threads, the device."""
+    return (f"{os.cpu_count()} CPUs ({platform.machine()}), torch {torch.__version__} with "
+            f"{torch.get_num_threads()} threads, device {device}")
+
+
 def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
     """``job()`` -> its result, written to ``run_dir / results.json`` with ``method``, the
-    resolved ``config``, ``git_revision`` and ``wall_seconds`` added; returns that payload.
+    resolved ``config``, ``git_revision``, ``wall_seconds``, ``finished_at`` (UTC, ISO 8601)
+    and ``machine`` added; returns that payload.
 
     A run dir that already holds ``results.json`` is done: its payload is returned and
     ``job`` is not called, so a re-run sweep skips finished runs.
@@ -59,7 +69,9 @@ def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
     started = time.perf_counter()
     result = job()
     result.update(method=method, config=OmegaConf.to_container(cfg, resolve=True),
-                  git_revision=git_revision(), wall_seconds=time.perf_counter() - started)
+                  git_revision=git_revision(), wall_seconds=time.perf_counter() - started,
+                  finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  machine=machine(cfg.device))
     write_json_atomic(done, result)
     env = cfg.env
     print(f"{method} N={env.n_agents} sigma={env.sensing_radius} R={env.comm_range}: "

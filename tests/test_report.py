@@ -91,25 +91,25 @@ def test_mean_ci_by_hand():
     assert math.isnan(report.mean_ci([0.3])[1])
 
 
-def test_table1_cells_pool_episodes_over_seeds_with_a_t_interval(sweep):
+def test_table1_cells_are_intervals_over_seeds_with_the_episode_spread_apart(sweep):
     report.write_report([sweep], sweep.parent / "out", log=lambda _: None)
     table = (sweep.parent / "out" / "table1.md").read_text()
     ippo = row_cells(table, "| 4 | 5 | 15 | covrl IPPO |")
-    values = [0.60, 0.62, 0.64, 0.66, 0.68, 0.70]  # both seeds' episodes: mean 0.65
-    s = math.sqrt(sum((v - 0.65) ** 2 for v in values) / (len(values) - 1))
-    half = T_975_DF5 * s / math.sqrt(len(values))
-    assert f"{half:.4f}" == "0.0393"
+    # two seeds, mean 0.62 and 0.68: t(0.975, 1) = 12.706, sd 0.0424
+    half = 12.7062 * math.sqrt(2 * 0.03 ** 2) / math.sqrt(2)
+    assert f"{half:.4f}" == "0.3812"
     assert ippo[4] == "2 × 3"
-    assert ippo[7] == "**0.6500 ± 0.0393**"  # best mean Z, above the paper's 0.6468
-    xi_half = 2.5706 * math.sqrt(2 * (25 + 0 + 25) / 5) / math.sqrt(6)
-    assert ippo[8] == f"85.000 ± {xi_half:.3f}"
+    assert ippo[7] == "**0.6500 ± 0.3812**"  # best mean Z, above the paper's 0.6468
+    assert ippo[8] == "85.000 ± 0.000"  # both seeds 85 on average: no spread over seeds
     assert ippo[5] == "**0.5000 ± 0.0000**"  # min Z: every method ties at 0.5 > paper's 0
-    mappo = row_cells(table, "| 4 | 5 | 15 | covrl MAPPO |")
+    mappo = row_cells(table, "| 4 | 5 | 15 | covrl MAPPO |")  # one seed: over its episodes
     assert mappo[4] == "1 × 3"
-    assert mappo[7] == f"0.5500 ± {report.t_quantile_975(2) * 0.05 / math.sqrt(3):.4f}"
-    assert mappo[8] == "**95.000 ± 0.000**"  # best xi, above the paper's 89.933
+    assert mappo[7] == f"0.5500 ± {report.t_quantile_975(2) * 0.05 / math.sqrt(3):.4f}ᵉ"
+    assert mappo[8] == "**95.000 ± 0.000ᵉ**"  # best xi, above the paper's 89.933
     greedy = row_cells(table, "| 4 | 5 | 15 | greedy (baseline) |")
-    assert greedy[7] == "0.3000 ± 0.0000"
+    assert greedy[7] == "0.3000 ± 0.0000ᵉ"
+    spread = table.split("## Spread over evaluation episodes")[1]
+    assert row_cells(spread, "| 4 | 5 | 15 | covrl IPPO |")[4:] == ["2", "0.0200", "5.00"]
 
 
 def test_table1_paper_row_is_the_data_file_and_can_be_best(sweep):
@@ -130,8 +130,8 @@ def test_second_table_marks_lowest_revisit_interval_and_collisions(sweep):
     ippo = row_cells(extras, "| 4 | 5 | 15 | covrl IPPO |")
     mappo = row_cells(extras, "| 4 | 5 | 15 | covrl MAPPO |")
     greedy = row_cells(extras, "| 4 | 5 | 15 | greedy (baseline) |")
-    assert mappo[7] == "**2.00 ± 0.00**" and not ippo[7].startswith("**")
-    assert greedy[8] == "**0.00 ± 0.00**" and ippo[8] == "2.00 ± 0.94"
+    assert mappo[7] == "**2.00 ± 0.00ᵉ**" and not ippo[7].startswith("**")
+    assert greedy[8] == "**0.00 ± 0.00ᵉ**" and ippo[8] == "2.00 ± 0.00"
     assert "paper (PPO)" not in extras
 
 
@@ -251,7 +251,8 @@ def test_recipes_are_reported_apart_and_the_formation_baseline_is_known(tmp_path
     assert sorted(methods) == ["formation", "ippo", "ippo+covrl"]
     assert report.method_order(methods) == ["ippo", "ippo+covrl", "formation"]
     table = report.table1_markdown(groups, {})
-    assert row_cells(table, "| 4 | 5 | 15 | covrl IPPO, recipe=covrl |")[7] == "**0.7000 ± 0.0000**"
+    covrl_row = row_cells(table, "| 4 | 5 | 15 | covrl IPPO, recipe=covrl |")
+    assert covrl_row[7] == "**0.7000 ± 0.0000ᵉ**"
     assert "| formation (baseline) |" in table
 
 
@@ -305,3 +306,15 @@ def test_the_robustness_table_puts_each_method_under_0_1_2_failures(tmp_path):
         "0.600 / 100.0 (0.800 → 0.500)"]
     table1 = (tmp_path / "out" / "table1.md").read_text()  # only the run without failures
     assert "0.8000" in table1 and "0.7000" not in table1
+
+
+def test_the_table_states_the_run_time_span_and_machine(tmp_path):
+    for i, end in enumerate(("2026-12-13T10:30:00+00:00", "2026-12-13T12:00:00+00:00")):
+        r = make_run(tmp_path, f"r{i}", "ippo", seed=i)
+        result = json.loads((r / "results.json").read_text())
+        result.update(wall_seconds=1800.0, finished_at=end, machine="2 CPUs (x86_64)")
+        (r / "results.json").write_text(json.dumps(result))
+    table = report.table1_markdown(report.group_runs(report.find_runs([tmp_path])), {})
+    # the first started at 10:00, the last finished at 12:00; 2 x 0.5 h of run time
+    assert ("Run time: 1.0 h summed over the runs; the 2 that record their finish ran from "
+            "2026-12-13 10:00 UTC over 2.0 h of wall time; on 2 CPUs (x86_64).") in table

@@ -1,0 +1,64 @@
+"""The aggregate statistics over configurations, on hand-made runs with known scores."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from covrl import aggregate, report
+
+A, B = (2, 5.0, 5.0), (4, 7.0, 15.0)  # two configurations
+
+
+def run(method: str, config, z: float, xi: float = 100.0, seed=None, recipe="paper"):
+    result = {"method": method, "recipe": recipe,
+              "per_episode": {"mean_awareness": [z - 0.01, z + 0.01],
+                              "connectivity_score": [xi, xi]},
+              "config": {"env": {"n_agents": config[0], "sensing_radius": config[1],
+                                 "comm_range": config[2]}, "train": {"seed": seed}}}
+    return report.Run(Path(f"/{method}{seed}"), report.run_method(result), config, result)
+
+
+def groups(ippo_a, mappo_a, ippo_b, mappo_b):
+    """random 0.2 / greedy 0.6 on A, random 0.3 / greedy 0.5 / formation 0.7 on B."""
+    runs = [run("random", A, 0.2, 30.0), run("greedy", A, 0.6), run("random", B, 0.3, 30.0),
+            run("greedy", B, 0.5), run("formation", B, 0.7, 99.0)]
+    for method, config, scores in (("ippo", A, ippo_a), ("mappo", A, mappo_a),
+                                   ("ippo", B, ippo_b), ("mappo", B, mappo_b)):
+        runs += [run(method, config, z, 90.0 + s, seed=s) for s, z in enumerate(scores)]
+    return report.group_runs(runs)
+
+
+def test_scores_are_normalised_random_0_best_baseline_1_per_configuration():
+    g = groups([0.4, 0.6, 0.8], [0.5, 0.5, 0.5], [0.5, 0.7, 0.3], [0.6, 0.6, 0.6])
+    scores = aggregate.score_matrices(g, "mean_awareness")
+    np.testing.assert_allclose(scores["ippo"], [[0.5, 0.5], [1.0, 1.0], [1.5, 0.0]])
+    np.testing.assert_allclose(scores[aggregate.BEST], [[1.0, 1.0]])  # greedy on A, formation B
+    xi = aggregate.score_matrices(g, "connectivity_score")
+    np.testing.assert_allclose(xi["mappo"], [[90, 90], [91, 91], [92, 92]])
+    np.testing.assert_allclose(xi[aggregate.BEST], [[100.0, 99.0]])
+
+
+def test_iqm_and_probability_of_improvement_hand_computed():
+    pytest.importorskip("rliable")
+    # MAPPO beats IPPO on every seed pair of both configurations: P(MAPPO > IPPO) = 1
+    g = groups([0.3, 0.35, 0.4], [0.5, 0.55, 0.6], [0.35, 0.4, 0.45], [0.6, 0.65, 0.7])
+    scores, (iqm, iqm_ci), _, _, (p, p_ci) = aggregate.estimates(g)
+    assert p["mappo,ippo"] == pytest.approx(1.0)
+    assert p["ippo,best baseline"] == pytest.approx(0.0)
+    # IQM of MAPPO's six normalised scores 0.75 0.875 1.0 | 0.75 0.875 1.0: the middle half
+    assert iqm["mappo"][0] == pytest.approx(np.mean([0.75, 0.875, 0.875, 1.0]), abs=1e-6)
+    lo, hi = np.ravel(iqm_ci["mappo"])
+    assert lo <= iqm["mappo"][0] <= hi
+
+
+def test_the_row_table_counts_the_rows_a_recipe_wins():
+    g = groups([0.7, 0.7], [0.5, 0.5], [0.6, 0.6], [0.65, 0.65])
+    for config in (A, B):  # the same numbers again as recipe=covrl runs
+        g[config]["ippo+covrl"] = [run("ippo", config, z, 100.0, s, "covrl")
+                                   for s, z in enumerate([0.7, 0.7] if config == A else [0.6])]
+    lines = aggregate.row_table(g, {A: {"mean_awareness": "0.65", "connectivity_score": "90"}})
+    text = "\n".join(lines)
+    assert "| 2 | 5 | 5 | 0.650 / 90.0 | 0.600 / 100.0 (greedy) | 0.700 / 90.5 (IPPO, 2 seeds) |" \
+        in text
+    assert "≥ the best baseline in 1 of 2 rows, ≥ the paper in 1 of 2, ξ ≥ 99 in 2 of 2" in text
