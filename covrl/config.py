@@ -93,6 +93,11 @@ class TrainConfig:
     value_norm: bool = MISSING
     checkpoint_every: int = MISSING
     resume: str | None = MISSING
+    warm_start: str | None = MISSING
+    warm_start_episodes: int = MISSING
+    warm_start_epochs: int = MISSING
+    warm_start_rounds: int = MISSING
+    warm_start_critic_iterations: int = MISSING
 
 
 @dataclass

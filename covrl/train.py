@@ -24,6 +24,7 @@ from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
 from covrl import config as config_module
+from covrl import warm_start
 from covrl.checkpoint import TrainingCheckpoint
 from covrl.config import CONF_DIR, env_kwargs, validate
 from covrl.envs import CoverageEnv
@@ -92,9 +93,12 @@ def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuf
     )
 
 
-def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg) -> TensorDictBase:
+def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
+               actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
-    mean of each loss term (and the gradient norm) over the minibatches."""
+    mean of each loss term (and the gradient norm) over the minibatches. Without
+    ``actor_learns`` only the critic's term is minimised (after a warm start)."""
+    terms = LOSS_TERMS if actor_learns else ("loss_critic",)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
                                     target_params=loss_module.target_critic_network_params)
@@ -103,7 +107,7 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg) -> T
     for _ in range(train_cfg.epochs):
         for _ in range(data.numel() // buffer.batch_size):
             loss_vals = loss_module(buffer.sample())
-            loss = sum(loss_vals[k] for k in LOSS_TERMS)
+            loss = sum(loss_vals[k] for k in terms)
             loss.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
                                                        train_cfg.max_grad_norm)
@@ -158,20 +162,25 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env.base_env,
                                     actor, loss_module, optim)
     iteration, frames = checkpoint.restore(cfg.train.resume)
+    logger = make_logger(cfg, run_dir)
+    if cfg.train.warm_start and iteration == 0:  # a resumed run was warm-started already
+        for key, value in warm_start.clone(actor, cfg, device).items():
+            logger.log_scalar(key, value, step=0)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = cfg.train.episodes * cfg.env.max_steps
     collector = make_collector(env, actor, frames_per_batch,
                                max(total_frames - frames, frames_per_batch), device)
     buffer = make_buffer(frames_per_batch, cfg.train, device)
-    logger = make_logger(cfg, run_dir)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # schedulers preempt with TERM
     tick = time.perf_counter()
     try:
         for data in collector if frames < total_frames else ():
             collected = time.perf_counter()
-            losses = ppo_update(loss_module, optim, buffer, data, cfg.train)
+            actor_learns = not cfg.train.warm_start or \
+                iteration >= cfg.train.warm_start_critic_iterations
+            losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
             collector.update_policy_weights_()
             iteration += 1
             frames += data.numel()

@@ -19,7 +19,8 @@ from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
-from covrl.train import train
+from covrl.models import make_actor
+from covrl.train import make_train_env, train
 
 
 def test_default_config_is_the_paper_preset(cfg_of):
@@ -292,3 +293,22 @@ def test_the_evaluation_counts_only_cells_without_obstacles():
     assert result["min_awareness"] == pytest.approx(0.9)
     assert result["revisit_interval"] == pytest.approx(1.5)
     assert result["cells_above_0.9"] == pytest.approx(0.5)
+
+
+def test_a_warm_start_clones_the_controller_before_ppo(tmp_path, tiny_cfg):
+    from covrl import warm_start
+
+    cfg = tiny_cfg("recipe=covrl", "train.warm_start=formation", "train.warm_start_episodes=8",
+                   "train.warm_start_epochs=30", "train.lr=0.01", "env.comm_range=3")
+    env = make_train_env(cfg)
+    actor = make_actor(env, cfg.model, "cpu")
+    data = warm_start.teacher_rollouts(cfg, actor, "cpu")
+    assert data.shape[0] == 8 * cfg.env.max_steps and ("agents", "action_mask") in data.keys(True)
+    stats = warm_start.clone(actor, cfg, "cpu")
+    # the formation's moves are a function of positions the actor partly sees (its own);
+    # chance agreement with 5 moves is 0.2
+    assert stats["warm_start/agreement"] > 0.5
+    result = train(cfg, tmp_path)  # then PPO, critic only for the first iterations
+    assert result["config"]["train"]["warm_start"] == "formation"
+    with pytest.raises(ValueError, match="train.warm_start"):
+        warm_start.teacher_rollouts(tiny_cfg("train.warm_start=nobody"), actor, "cpu")

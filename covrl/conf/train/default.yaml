@@ -18,3 +18,8 @@ reward_scale: 0.01        # rewards are multiplied by this for learning only (lo
 value_norm: true          # PopArt normalisation of the critic targets
 checkpoint_every: 5       # iterations between checkpoints (also one at the end and on Ctrl-C)
 resume: null              # path of a checkpoint to continue from
+warm_start: null          # null, or a baseline (greedy, formation ...) whose moves the actor clones first
+warm_start_episodes: 50   # the controller's episodes to clone
+warm_start_epochs: 10     # passes over them (minibatch_size frames at lr)
+warm_start_rounds: 3      # DAgger rounds: 1 is behaviour cloning; then the actor drives
+warm_start_critic_iterations: 5  # first PPO iterations after a warm start: critic only
