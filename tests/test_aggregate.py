@@ -62,3 +62,28 @@ def test_the_row_table_counts_the_rows_a_recipe_wins():
     assert "| 2 | 5 | 5 | 0.650 / 90.0 | 0.600 / 100.0 (greedy) | 0.700 / 90.5 (IPPO, 2 seeds) |" \
         in text
     assert "≥ the best baseline in 1 of 2 rows, ≥ the paper in 1 of 2, ξ ≥ 99 in 2 of 2" in text
+
+
+def test_a_row_below_the_paper_gets_a_measured_note(tmp_path):
+    g = groups([0.4, 0.4], [0.5, 0.5], [0.6, 0.6], [0.65, 0.65])
+    terms = ",".join(f"reward_terms/{t}" for t in aggregate.TERMS)
+    for s, r in enumerate(g[A]["mappo"]):
+        folder = tmp_path / f"mappo{s}"
+        folder.mkdir()
+        rows = [f"{5000 * (i + 1)},{0.3 + 0.0005 * i},60,30,5,-5,0" for i in range(25)]
+        (folder / "scalars.csv").write_text(f"frames,awareness/mean_Z,{terms}\n"
+                                            + "\n".join(rows) + "\n")
+        r.result["per_episode"].update({"cells_above_0.9": [0.5, 0.5],
+                                        "revisit_interval": [30.0, 30.0]})
+        g[A]["mappo"][s] = report.Run(folder, r.method, r.config, r.result)
+    for name in ("greedy", "random"):
+        g[A][name][0].result["per_episode"].update({"cells_above_0.9": [0.7, 0.7],
+                                                    "revisit_interval": [10.0, 10.0]})
+    paper = {A: {"mean_awareness": "0.8", "connectivity_score": "95"},
+             B: {"mean_awareness": "0.5", "connectivity_score": "95"}}  # B beats the paper
+    notes = aggregate.shortfall_notes(g, paper)
+    assert len(notes) == 1 and notes[0].startswith("- **N = 2, σ = 5 m, R = 5 m**: MAPPO 0.500")
+    assert "50% of the cells are above Z = 0.9 (greedy: 70%)" in notes[0]
+    assert "waits 30 steps for its next visit (greedy: 10)" in notes[0]
+    assert "0.310 against 0.305 over the 10 before: flat" in notes[0]
+    assert "60% awareness_gain (exploration 30%, connectivity 5%, boundary 5%" in notes[0]
