@@ -70,6 +70,7 @@ class AlgoConfig:
 @dataclass
 class ModelConfig:
     inputs: list[str] = MISSING
+    conv: list[int] = MISSING
     num_cells: list[int] = MISSING
     activation: str = MISSING
     share_params: bool = MISSING

@@ -25,17 +25,46 @@ ACTION = ("agents", "action")
 MASK = ("agents", "action_mask")
 
 
-class OnInputs(nn.Module):
-    """``net`` on each agent's inputs, each flattened over its trailing ``dims[i]`` dimensions
-    and concatenated. One module, so the concatenation is not a key the collector would store
-    with every frame (the paper's observation alone is 72 MB per iteration)."""
+class ConvEncoder(nn.Module):
+    """A map input ``[..., N, C, H, W]`` -> features ``[..., N, F]``: 3x3 convolutions of
+    ``channels`` (the first with stride 1, the others 2, each padded by 1), ReLU after each,
+    flattened. One encoder for all agents, or one per agent (``share_params=False``: a grouped
+    convolution, every agent's weights apart, in one call)."""
 
-    def __init__(self, net: nn.Module, dims: list[int]):
+    def __init__(self, in_channels: int, channels: list[int], n_agents: int,
+                 share_params: bool, device=None):
         super().__init__()
-        self.net, self.dims = net, dims
+        self.groups = 1 if share_params else n_agents
+        layers, c_in = [], in_channels
+        for k, c_out in enumerate(channels):
+            layers += [nn.Conv2d(c_in * self.groups, c_out * self.groups, 3,
+                                 stride=1 if k == 0 else 2, padding=1, groups=self.groups,
+                                 device=device), nn.ReLU()]
+            c_in = c_out
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead, (n, c, h, w) = x.shape[:-4], x.shape[-4:]
+        x = x.reshape(-1, c, h, w) if self.groups == 1 else x.reshape(-1, n * c, h, w)
+        out = self.net(x)
+        return out.reshape(*lead, n, -1)
+
+
+class OnInputs(nn.Module):
+    """``net`` on each agent's inputs, each made a feature vector by its encoder (flattening
+    its trailing dimensions, or a :class:`ConvEncoder` for a map) and concatenated. One
+    module, so the concatenation is not a key the collector would store with every frame (the
+    paper's observation alone is 72 MB per iteration)."""
+
+    def __init__(self, net: nn.Module, encoders: list[nn.Module]):
+        super().__init__()
+        self.net, self.encoders = net, nn.ModuleList(encoders)
+
+    def features(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
+        return [encode(x) for encode, x in zip(self.encoders, inputs, strict=True)]
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        flat = [x.flatten(x.dim() - d) for x, d in zip(inputs, self.dims, strict=True)]
+        flat = self.features(*inputs)
         # one input needs no copy (cat would make one of the paper's 902 floats per agent)
         return self.net(flat[0] if len(flat) == 1 else torch.cat(flat, -1))
 
@@ -98,10 +127,27 @@ class AgentMLP(nn.Module):
         return h.expand(-1, self.n_agents, -1).reshape(*lead, self.n_agents, h.shape[-1])
 
 
-def _mlp(env, model_cfg, n_inputs: int, n_outputs: int, centralized: bool,
-         device) -> AgentMLP:
-    return AgentMLP(n_inputs, n_outputs, env.n_agents, centralized, model_cfg.share_params,
-                    list(model_cfg.num_cells), ACTIVATIONS[model_cfg.activation], device)
+def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInputs:
+    """The inputs of ``model.inputs``, each map input (``[C, H, W]`` per agent) through its
+    own :class:`ConvEncoder` where ``model.conv`` lists channels, the others flattened; then
+    an :class:`AgentMLP`."""
+    in_keys, dims, n_inputs = _inputs(env, model_cfg)
+    specs = env.observation_spec["agents"]
+    if model_cfg.conv and 3 not in dims:
+        raise ValueError(f"model.conv={list(model_cfg.conv)} is not allowed with "
+                         f"model.inputs={list(model_cfg.inputs)}: convolutions need a map "
+                         f"input (local_view, coarse_view); model.conv=[] for none")
+    encoders = [ConvEncoder(specs[k].shape[2], list(model_cfg.conv), env.n_agents,
+                            model_cfg.share_params, device)
+                if model_cfg.conv and d == 3 else nn.Flatten(-d)
+                for (_, k), d in zip(in_keys, dims, strict=True)]
+    if model_cfg.conv:
+        with torch.no_grad():
+            zeros = [torch.zeros(specs[k].shape, device=device) for _, k in in_keys]
+            n_inputs = sum(e(z).shape[-1] for e, z in zip(encoders, zeros, strict=True))
+    mlp = AgentMLP(n_inputs, n_outputs, env.n_agents, centralized, model_cfg.share_params,
+                   list(model_cfg.num_cells), ACTIVATIONS[model_cfg.activation], device)
+    return OnInputs(mlp, encoders)
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:
@@ -109,10 +155,9 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     (masked by the shield where the env has one). Deterministic exploration (evaluation)
     takes the most likely allowed action."""
     n_actions = env.full_action_spec_unbatched[ACTION].space.n
-    in_keys, dims, n_inputs = _inputs(env, model_cfg)
-    mlp = _mlp(env, model_cfg, n_inputs, n_actions, centralized=False, device=device)
-    logits = TensorDictModule(OnInputs(mlp, dims), in_keys=in_keys,
-                              out_keys=[("agents", "logits")])
+    in_keys = _inputs(env, model_cfg)[0]
+    logits = TensorDictModule(_network(env, model_cfg, n_actions, False, device),
+                              in_keys=in_keys, out_keys=[("agents", "logits")])
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,
@@ -126,11 +171,10 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
 
 def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
     """One value per agent ``[B, N, 1]``; centralised for MAPPO, local for IPPO."""
-    in_keys, dims, n_inputs = _inputs(env, model_cfg)
-    mlp = _mlp(env, model_cfg, n_inputs, 1, centralized=algo_cfg.centralised_critic,
-               device=device)
-    return ValueOperator(module=OnInputs(mlp, dims), in_keys=in_keys,
-                         out_keys=[("agents", "state_value")])
+    in_keys = _inputs(env, model_cfg)[0]
+    return ValueOperator(module=_network(env, model_cfg, 1, algo_cfg.centralised_critic,
+                                         device),
+                         in_keys=in_keys, out_keys=[("agents", "state_value")])
 
 
 def make_loss(actor, critic, env, algo_cfg, train_cfg, device):

@@ -90,3 +90,36 @@ def test_agent_mlp_initialises_like_nn_linear():
         assert w.abs().max() <= bound and b.abs().max() <= bound
         assert w.std().item() == pytest.approx(bound / 3 ** 0.5, rel=0.05)  # uniform's std
     assert not torch.equal(mlp.weights[0][0], mlp.weights[0][1])  # each agent its own draw
+
+
+def test_the_cnn_model_encodes_each_map_and_its_shared_weights_do_not_depend_on_n(cfg_of):
+    model = cfg_of("recipe=covrl", "model=cnn").model
+    shapes = []
+    for n in (2, 5):
+        env = CoverageEnv(num_envs=3, n_agents=n, compile=False, **VIEWS)
+        actor = make_actor(env, model, "cpu")
+        td = actor(env.reset())
+        assert td["agents", "logits"].shape == (3, n, 5)
+        shapes.append({k: v.shape for k, v in actor.state_dict().items()})
+        convs = [m for m in actor.modules() if isinstance(m, torch.nn.Conv2d)]
+        assert len(convs) == 2 * len(model.conv)  # one encoder per map input
+    assert shapes[0] == shapes[1]
+    # 5 x 5 local view: 16 x 5 x 5 -> 32 x 3 x 3 -> 32 x 2 x 2; 4 x 4 coarse view:
+    # 16 x 4 x 4 -> 32 x 2 x 2 -> 32 x 1 x 1
+    first = next(m for m in actor.modules() if isinstance(m, AgentMLP)).weights[0]
+    assert first.shape[-2] == 32 * 2 * 2 + 32 * 1 * 1
+
+
+def test_per_agent_cnn_encoders_keep_each_agents_input_apart(cfg_of):
+    from covrl.models import ConvEncoder
+
+    torch.manual_seed(0)
+    encoder = ConvEncoder(3, [4, 8], n_agents=3, share_params=False)
+    x = torch.randn(2, 3, 3, 5, 5)
+    out = encoder(x)
+    changed = x.clone()
+    changed[:, 1] += 1.0  # agent 1's input only
+    moved = (encoder(changed) - out).abs().amax((0, 2))
+    assert moved[1] > 0 and moved[0] == 0 and moved[2] == 0
+    with pytest.raises(ValueError, match="model.conv"):
+        make_actor(CoverageEnv(n_agents=2, compile=False), cfg_of("model.conv=[8]").model, "cpu")

@@ -3,6 +3,7 @@ defaults:
   - model_schema
   - _self_
 inputs: [observation]     # keys under "agents", flattened and concatenated per agent
+conv: []                  # channels of 3x3 convolutions on map inputs (model=cnn); none here
 num_cells: [256, 256]
 activation: relu          # relu | tanh
 share_params: false       # false: one network per agent, as in the paper

@@ -1,0 +1,13 @@
+# An agent-centred convolutional encoder: the local view (own Z around the agent, the edge of
+# D, linked team-mates) through 3x3 convolutions, then with the coarse view of the whole map
+# into an MLP. Needs the views: env.view_radius > 0 and env.coarse_size > 0, e.g.
+#   covrl-train recipe=covrl model=cnn env.view_radius=8 env.coarse_size=6
+# Its weights do not depend on N or on the grid (with share_params=true).
+defaults:
+  - model_schema
+  - _self_
+inputs: [local_view, coarse_view]
+conv: [16, 32, 32]        # channels; the first layer keeps the size, the others halve it
+num_cells: [256]
+activation: relu
+share_params: false       # recipe=covrl sets true
