@@ -3,7 +3,8 @@
 # recipes x IPPO/MAPPO x the twelve configurations, one training seed at a time (every cell
 # gets seed 0 before any gets seed 1, so a sweep cut short is still a whole table), then the
 # report. Resumable at any point: a finished run (results.json) is skipped and an interrupted
-# one resumes from its checkpoint. Spread it over machines with RECIPES / SEEDS and merge by
+# one resumes from its checkpoint, also on a fresh machine for the runs committed under
+# docs/results/runs/ (below). Spread it over machines with RECIPES / SEEDS and merge by
 # giving covrl-report every folder.
 #   bash experiments/table1.sh                      # everything (both recipes, seeds 0 1 2)
 #   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
@@ -12,6 +13,14 @@ cd "$(dirname "$0")/.."
 recipes=${RECIPES:-paper covrl}
 seeds=${SEEDS:-0 1 2}
 bin=.venv/bin
+# Runs finished on another machine and committed (docs/results/runs/table1*, by
+# experiments/export_runs.py) count as done here: their results.json marks them finished.
+for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; do
+  [ -f "$kept/results.json" ] || continue
+  case "$kept" in *baselines*) into=multirun/baselines ;; *) into=multirun/table1 ;; esac
+  name=$(basename "$kept")
+  [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
+done
 $bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local
@@ -22,3 +31,5 @@ for seed in $seeds; do
   done
 done
 $bin/covrl-report multirun/table1 multirun/baselines --out docs/results
+# then, to keep the runs: experiments/export_runs.py multirun/table1 docs/results/runs/table1
+# --curves, and multirun/baselines docs/results/runs/table1_baselines --curves
