@@ -56,12 +56,18 @@ class OnInputs(nn.Module):
     module, so the concatenation is not a key the collector would store with every frame (the
     paper's observation alone is 72 MB per iteration)."""
 
-    def __init__(self, net: nn.Module, encoders: list[nn.Module]):
+    def __init__(self, net: nn.Module, encoders: list[nn.Module], agent_index: int = 0):
         super().__init__()
         self.net, self.encoders = net, nn.ModuleList(encoders)
+        self.agent_index = agent_index  # N: append each agent's one-hot index; 0: not
 
     def features(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
-        return [encode(x) for encode, x in zip(self.encoders, inputs, strict=True)]
+        out = [encode(x) for encode, x in zip(self.encoders, inputs, strict=True)]
+        if self.agent_index:
+            lead = out[0].shape[:-1]  # [..., N]
+            eye = torch.eye(self.agent_index, device=out[0].device, dtype=out[0].dtype)
+            out.append(eye.expand(*lead, self.agent_index))
+        return out
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         flat = self.features(*inputs)
@@ -145,9 +151,11 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
         with torch.no_grad():
             zeros = [torch.zeros(specs[k].shape, device=device) for _, k in in_keys]
             n_inputs = sum(e(z).shape[-1] for e, z in zip(encoders, zeros, strict=True))
-    mlp = AgentMLP(n_inputs, n_outputs, env.n_agents, centralized, model_cfg.share_params,
-                   list(model_cfg.num_cells), ACTIVATIONS[model_cfg.activation], device)
-    return OnInputs(mlp, encoders)
+    index = env.n_agents if model_cfg.agent_index else 0  # the weights then depend on N
+    mlp = AgentMLP(n_inputs + index, n_outputs, env.n_agents, centralized,
+                   model_cfg.share_params, list(model_cfg.num_cells),
+                   ACTIVATIONS[model_cfg.activation], device)
+    return OnInputs(mlp, encoders, index)
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:

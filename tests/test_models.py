@@ -123,3 +123,15 @@ def test_per_agent_cnn_encoders_keep_each_agents_input_apart(cfg_of):
     assert moved[1] > 0 and moved[0] == 0 and moved[2] == 0
     with pytest.raises(ValueError, match="model.conv"):
         make_actor(CoverageEnv(n_agents=2, compile=False), cfg_of("model.conv=[8]").model, "cpu")
+
+
+def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
+    model = cfg_of("recipe=covrl", "model.agent_index=true").model
+    env = CoverageEnv(num_envs=2, n_agents=3, compile=False, **VIEWS)
+    actor = make_actor(env, model, "cpu")
+    td = env.reset()
+    td.set(("agents", "observation"), td["agents", "observation"][:, :1].expand(2, 3, -1))
+    logits = actor(td)["agents", "logits"]  # the same observation for all three agents
+    assert not torch.allclose(logits[:, 0], logits[:, 1])
+    first = next(m for m in actor.modules() if isinstance(m, AgentMLP)).weights[0]
+    assert first.shape == (1, 2 + 8 * 8 + 3, 256)  # one network, index appended

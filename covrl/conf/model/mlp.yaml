@@ -7,3 +7,4 @@ conv: []                  # channels of 3x3 convolutions on map inputs (model=cn
 num_cells: [256, 256]
 activation: relu          # relu | tanh
 share_params: false       # false: one network per agent, as in the paper
+agent_index: false        # append the one-hot agent index (a shared network can tell agents apart; its weights then depend on N)
