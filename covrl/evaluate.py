@@ -53,12 +53,17 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     if misfit:
         changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})
                    if trained.get(k) != cfg.env[k]}
-        per_agent = not cfg.model.share_params and cfg.env.n_agents != trained["n_agents"]
-        why = (f"its actor has one network per agent (model.share_params=false), for "
-               f"{trained['n_agents']} agents; train with model.share_params=true (as "
-               f"recipe=covrl does) for weights that do not depend on N" if per_agent else
-               f"its weights are shaped for the inputs of the env it was trained on "
-               f"(model.inputs={list(cfg.model.inputs)}), which these env values change")
+        other_n = cfg.env.n_agents != trained["n_agents"]
+        if other_n and not cfg.model.share_params:
+            why = (f"its actor has one network per agent (model.share_params=false), for "
+                   f"{trained['n_agents']} agents; train with model.share_params=true (as "
+                   f"recipe=covrl does) for weights that do not depend on N")
+        elif other_n and cfg.model.get("agent_index"):
+            why = (f"its inputs end with a one-hot agent index over the {trained['n_agents']} "
+                   f"agents it was trained with (model.agent_index=true)")
+        else:
+            why = (f"its weights are shaped for the inputs of the env it was trained on "
+                   f"(model.inputs={list(cfg.model.inputs)}), which these env values change")
         raise ValueError(f"the checkpoint's policy cannot run with env {changed}: {why} "
                          f"(mismatched: {misfit[:3]})")
     actor.load_state_dict(saved)

@@ -272,6 +272,13 @@ def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cf
         policy_from_checkpoint(saved, env_overrides={"grid_size": [7, 7]})
 
 
+def test_an_indexed_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cfg):
+    train(tiny_cfg("recipe=covrl", "model.agent_index=true"), tmp_path)
+    saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
+    with pytest.raises(ValueError, match=r"one-hot agent index over the 3 agents"):
+        policy_from_checkpoint(saved, env_overrides={"n_agents": 4})
+
+
 def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):
     """sigma_i and beta_i as lists on the command line (Hydra), through to the results."""
     cfg = tiny_cfg("env.sensing_radius=[1.0,1.5,2.0]", "env.beta=[1.0,0.5,2.0]")
