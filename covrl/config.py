@@ -74,7 +74,7 @@ class ModelConfig:
     num_cells: list[int] = MISSING
     activation: str = MISSING
     share_params: bool = MISSING
-    agent_index: bool = MISSING
+    agent_index: int = MISSING
 
 
 @dataclass

@@ -59,8 +59,8 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
                    f"{trained['n_agents']} agents; train with model.share_params=true (as "
                    f"recipe=covrl does) for weights that do not depend on N")
         elif other_n and cfg.model.get("agent_index"):
-            why = (f"its inputs end with a one-hot agent index over the {trained['n_agents']} "
-                   f"agents it was trained with (model.agent_index=true)")
+            why = (f"its inputs end with a one-hot agent index of width "
+                   f"model.agent_index={cfg.model.agent_index}")
         else:
             why = (f"its weights are shaped for the inputs of the env it was trained on "
                    f"(model.inputs={list(cfg.model.inputs)}), which these env values change")

@@ -59,14 +59,14 @@ class OnInputs(nn.Module):
     def __init__(self, net: nn.Module, encoders: list[nn.Module], agent_index: int = 0):
         super().__init__()
         self.net, self.encoders = net, nn.ModuleList(encoders)
-        self.agent_index = agent_index  # N: append each agent's one-hot index; 0: not
+        self.agent_index = agent_index  # K: append each agent's index, one-hot over K; 0: not
 
     def features(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
         out = [encode(x) for encode, x in zip(self.encoders, inputs, strict=True)]
         if self.agent_index:
-            lead = out[0].shape[:-1]  # [..., N]
-            eye = torch.eye(self.agent_index, device=out[0].device, dtype=out[0].dtype)
-            out.append(eye.expand(*lead, self.agent_index))
+            lead, n = out[0].shape[:-2], out[0].shape[-2]  # [..., N]
+            eye = torch.eye(n, self.agent_index, device=out[0].device, dtype=out[0].dtype)
+            out.append(eye.expand(*lead, n, self.agent_index))
         return out
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
@@ -151,7 +151,11 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
         with torch.no_grad():
             zeros = [torch.zeros(specs[k].shape, device=device) for _, k in in_keys]
             n_inputs = sum(e(z).shape[-1] for e, z in zip(encoders, zeros, strict=True))
-    index = env.n_agents if model_cfg.agent_index else 0  # the weights then depend on N
+    index = model_cfg.agent_index
+    if index and index < env.n_agents or index < 0:
+        raise ValueError(f"model.agent_index={index!r} is not allowed: model.agent_index must "
+                         f"be 0 (off) or at least n_agents={env.n_agents} (the width of the "
+                         f"one-hot index)")
     mlp = AgentMLP(n_inputs + index, n_outputs, env.n_agents, centralized,
                    model_cfg.share_params, list(model_cfg.num_cells),
                    ACTIVATIONS[model_cfg.activation], device)

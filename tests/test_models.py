@@ -126,7 +126,7 @@ def test_per_agent_cnn_encoders_keep_each_agents_input_apart(cfg_of):
 
 
 def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
-    model = cfg_of("recipe=covrl", "model.agent_index=true").model
+    model = cfg_of("recipe=covrl", "model.agent_index=3").model
     env = CoverageEnv(num_envs=2, n_agents=3, compile=False, **VIEWS)
     actor = make_actor(env, model, "cpu")
     td = env.reset()
@@ -135,3 +135,8 @@ def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
     assert not torch.allclose(logits[:, 0], logits[:, 1])
     first = next(m for m in actor.modules() if isinstance(m, AgentMLP)).weights[0]
     assert first.shape == (1, 2 + 8 * 8 + 3, 256)  # one network, index appended
+    wide = make_actor(env, cfg_of("recipe=covrl", "model.agent_index=8").model, "cpu")
+    assert next(m for m in wide.modules() if isinstance(m, AgentMLP)).weights[0].shape[1] == \
+        2 + 8 * 8 + 8  # one-hot over 8, whatever N (<= 8) is
+    with pytest.raises(ValueError, match="model.agent_index"):
+        make_actor(env, cfg_of("model.agent_index=2").model, "cpu")

@@ -273,10 +273,11 @@ def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cf
 
 
 def test_an_indexed_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cfg):
-    train(tiny_cfg("recipe=covrl", "model.agent_index=true"), tmp_path)
+    train(tiny_cfg("recipe=covrl", "model.agent_index=4"), tmp_path)  # 3 agents, width 4
     saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
-    with pytest.raises(ValueError, match=r"one-hot agent index over the 3 agents"):
-        policy_from_checkpoint(saved, env_overrides={"n_agents": 4})
+    policy, _ = policy_from_checkpoint(saved, env_overrides={"n_agents": 4})  # fits
+    with pytest.raises(ValueError, match=r"model.agent_index=4 .*at least n_agents=5"):
+        policy_from_checkpoint(saved, env_overrides={"n_agents": 5})
 
 
 def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):

@@ -11,4 +11,4 @@ conv: [16, 32, 32]        # channels; the first layer keeps the size, the others
 num_cells: [256]
 activation: relu
 share_params: false       # recipe=covrl sets true
-agent_index: false        # append the one-hot agent index (a shared network can tell agents apart; its weights then depend on N)
+agent_index: 0            # K > 0: append each agent's index, one-hot over K >= N (a shared network can tell agents apart); 0: off

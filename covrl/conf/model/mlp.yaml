@@ -7,4 +7,4 @@ conv: []                  # channels of 3x3 convolutions on map inputs (model=cn
 num_cells: [256, 256]
 activation: relu          # relu | tanh
 share_params: false       # false: one network per agent, as in the paper
-agent_index: false        # append the one-hot agent index (a shared network can tell agents apart; its weights then depend on N)
+agent_index: 0            # K > 0: append each agent's index, one-hot over K >= N (a shared network can tell agents apart); 0: off
