@@ -151,7 +151,8 @@ def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
                 cells.append("—")
                 continue
             z, xi, algo, seeds = max(scored)
-            cells.append(f"{z:.3f} / {xi:.1f} ({label(algo)}, {seeds} seeds)")
+            cells.append(f"{z:.3f} / {xi:.1f} ({label(algo)}, {seeds} "
+                         f"seed{'' if seeds == 1 else 's'})")
             if recipe:
                 counts["rows"] += 1
                 counts["beats_baseline"] += z >= best_z
