@@ -33,6 +33,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
+from covrl.envs.coverage import working_agents
 from covrl.envs.shield import action_mask
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
@@ -88,9 +89,7 @@ class FormationBaseline(TensorDictModuleBase):
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
         b, n, _ = position.shape
-        alive = td.get(("agents", "alive"), None)
-        alive = torch.ones(b, n, dtype=torch.bool, device=position.device) if alive is None \
-            else alive[..., 0]
+        alive = working_agents(td)
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
         lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
         leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]

@@ -36,6 +36,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
+from covrl.envs.coverage import working_agents
 from covrl.envs.dynamics import comm_graph, free_cells, graph, move
 
 HOLD = 4
@@ -83,9 +84,7 @@ class GreedyBaseline(TensorDictModuleBase):
         position = td.get(("agents", "position"))
         z = td.get(("agents", "z")).flatten(2)
         b, n, _ = position.shape
-        alive = td.get(("agents", "alive"), None)
-        alive = torch.ones(b, n, dtype=torch.bool, device=position.device) if alive is None \
-            else alive[..., 0]
+        alive = working_agents(td)
         gap = self.targets(position, z) - position  # [B, N, 2]
 
         # Cells after each of the five moves [B, N, 5, 2]; a move out of D or into an

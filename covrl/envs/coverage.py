@@ -14,6 +14,16 @@ from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view")  # per agent, when asked for
 
 
+def working_agents(td: TensorDictBase) -> torch.Tensor:
+    """``[..., N]`` bool from a tensordict of the env: ``("agents", "alive")``, or all True
+    where it has none (a tensordict made by hand, or one from before failures)."""
+    alive = td.get(("agents", "alive"), None)
+    if alive is not None:
+        return alive[..., 0]
+    position = td.get(("agents", "position"))
+    return torch.ones(position.shape[:-1], dtype=torch.bool, device=position.device)
+
+
 class _TakesCompile(type(EnvBase)):
     """Takes ``compile=`` before TorchRL's ``EnvBase`` metaclass does: that one knows only
     bools and dicts and would compile ``step_and_maybe_reset``, leaving ``env.step`` eager."""

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
-import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
@@ -26,6 +25,7 @@ from tensordict import TensorDictBase
 
 from covrl.atomic import write_atomic
 from covrl.envs import dynamics
+from covrl.envs.coverage import working_agents
 
 CONNECTED_COLOUR = (0.10, 0.75, 0.10)
 DISCONNECTED_COLOUR = (0.90, 0.10, 0.10)
@@ -122,9 +122,7 @@ class FrameRenderer:
         z = dynamics.normalise(td.get(("agents", "awareness"))[env_index].float().cpu())
         z_map = z.amax(0) if agent is None else z[agent]
 
-        alive = td.get(("agents", "alive"), None)
-        alive = torch.ones(1, self.n_agents, dtype=torch.bool) if alive is None \
-            else alive[env_index:env_index + 1, :, 0].cpu()
+        alive = working_agents(td)[env_index:env_index + 1].cpu()
         adjacency, _, connected = dynamics.graph(position, self.comm_d2, alive)
         lambda2 = dynamics.fiedler(adjacency, connected, alive).item()
 
