@@ -8,10 +8,12 @@
 # giving covrl-report every folder.
 #   bash experiments/table1.sh                      # everything (both recipes, seeds 0 1 2)
 #   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
+#   JOBS=1 bash experiments/table1.sh               # one run at a time (default: 2, one a core)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 recipes=${RECIPES:-paper covrl}
 seeds=${SEEDS:-0 1 2}
+jobs=${JOBS:-2}
 bin=.venv/bin
 # Runs finished on another machine and committed (docs/results/runs/table1*, by
 # experiments/export_runs.py) count as done here: their results.json marks them finished.
@@ -23,11 +25,11 @@ for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; d
 done
 $bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
-  hydra.sweep.dir=multirun/baselines hydra/launcher=local
+  hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
 for seed in $seeds; do
   for recipe in $recipes; do
     $bin/covrl-train -m experiment=table1 recipe="$recipe" train.seed="$seed" \
-      hydra/launcher=local threads=1 logger=csv
+      hydra/launcher=local hydra.launcher.n_jobs="$jobs" threads=1 logger=csv
   done
 done
 $bin/covrl-report multirun/table1 multirun/baselines --out docs/results

@@ -85,6 +85,7 @@ class CoverageParams:
     # or hashed: the fields they come from are)
     free: torch.Tensor | None = field(init=False, compare=False, repr=False)  # [H, W], CPU
     decay: float | torch.Tensor = field(init=False, compare=False, repr=False)  # alpha
+    link_moves: torch.Tensor | None = field(init=False, compare=False, repr=False)  # shield
 
     def __post_init__(self) -> None:
         _require(len(self.grid_size) == 2 and min(self.grid_size) >= 2, "grid_size",
@@ -127,6 +128,8 @@ class CoverageParams:
                        free=None if self.obstacles is None else ~torch.tensor(self.obstacles),
                        decay=self.alpha if isinstance(self.alpha, (int, float))
                        else torch.tensor(self.alpha, dtype=torch.float32))
+        derived["link_moves"] = (shield.link_moves(derived["comm_d2"], max(w, h) - 1)
+                                 if self.shield else None)
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
@@ -565,7 +568,7 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
     }
     if p.shield:
         out["action_mask"] = shield.action_mask(state.position, p.width, p.height, p.comm_d2,
-                                                working)
+                                                working, p.link_moves)
     if p.view_radius:
         out["local_view"] = views.local_view(state.position, z, g.adjacency, p.view_radius)
     if p.coarse_size:

@@ -5,7 +5,8 @@ import torch
 from torchrl.envs.utils import step_mdp
 
 from covrl.envs import CoverageEnv
-from covrl.envs.shield import action_mask, rng_links, slack_sq_cells
+from covrl.envs.grid import MOVES
+from covrl.envs.shield import action_mask, link_moves, rng_links
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
 
@@ -14,29 +15,64 @@ def pos(*cells):
     return torch.tensor([cells], dtype=torch.long)
 
 
-def test_slack_links_are_those_two_moves_cannot_break():
-    assert slack_sq_cells(3) == -1  # R < 2 cells: no link is slack
-    assert slack_sq_cells(9) == 1  # R = 3: length 1 (+2 = 3)
-    assert slack_sq_cells(25) == 9  # R = 5: length 3
-    assert slack_sq_cells(225) == 169  # R = 15: length 13
-    assert slack_sq_cells(24) == 8  # sqrt(8) + 2 = 4.83 <= 4.899; sqrt(9) + 2 = 5 > 4.899
+def moves_of(comm_d2, dx, dy):
+    table = link_moves(comm_d2, 40)
+    r = (table.shape[0] - 1) // 2
+    return "".join("NSEWH"[k] for k in range(5) if table[r + dy, r + dx, k])
 
 
-def test_a_tight_link_lets_each_end_only_hold_or_close_in():
-    # R = 3 cells, agents 3 apart on a row of a 10 x 5 grid: the link is tight
+def test_link_moves_by_hand():
+    # R = 5 cells. Up to length 3 a link survives any pair of moves; at 4 on a row each end
+    # may also step sideways (both sideways in opposite directions: (4, +-2), 20 <= 25), not
+    # away ((5, +-1) or (6, 0) > 25); at 5 only toward; on the diagonal (3, 3) a sideways
+    # step of one end and the opposite of the other give (3, 5), 34 > 25: only toward.
+    assert moves_of(25, 3, 0) == "NSEWH"
+    assert moves_of(25, 4, 0) == "NSEH" and moves_of(25, -4, 0) == "NSWH"
+    assert moves_of(25, 0, 4) == "NEWH" and moves_of(25, 0, -4) == "SEWH"
+    assert moves_of(25, 5, 0) == "EH" and moves_of(25, 3, 3) == "NEH"
+    assert moves_of(25, 4, 4) == "H"  # longer than R: no link, the table is never read there
+    # R < 2 cells: two agents on one cell cannot both step the same way (distance 2 > R)
+    assert moves_of(2, 0, 0) == "H" and moves_of(2, 1, 0) == "EH" and moves_of(4, 0, 0) == "NSEWH"
+
+
+@pytest.mark.parametrize("comm_d2", [1, 2, 4, 8, 9, 16, 24, 25, 50, 225])
+def test_link_moves_keep_every_link_and_contain_the_moves_toward(comm_d2):
+    """By brute force over every offset within R: the two ends' sets are S(delta) and
+    -S(delta); any pair of their moves keeps the link; every move toward is in; hold is in."""
+    table = link_moves(comm_d2, 40)
+    r = (table.shape[0] - 1) // 2
+    moves = torch.tensor(MOVES)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            if dx * dx + dy * dy > comm_d2:
+                continue
+            mine, theirs = table[r + dy, r + dx], table[r - dy, r - dx]
+            assert mine[HOLD] and theirs[HOLD]
+            for a in mine.nonzero().flatten().tolist():
+                assert theirs[[SOUTH, NORTH, WEST, EAST, HOLD][a]]  # -S(delta)
+                for b in theirs.nonzero().flatten().tolist():
+                    after = torch.tensor((dx, dy)) + moves[b] - moves[a]
+                    assert (after * after).sum() <= comm_d2, (dx, dy, a, b)
+            toward = (torch.tensor((dx, dy)) * moves[:4]).sum(-1) > 0
+            assert mine[:4][toward].all()
+
+
+def test_a_link_of_length_r_lets_each_end_only_hold_or_close_in():
+    # R = 3 cells, agents 3 apart on a row of a 10 x 5 grid
     mask = action_mask(pos((2, 2), (5, 2)), 10, 5, comm_d2=9)[0]
     assert mask[0].tolist() == [False, False, True, False, True]  # east (toward 1), hold
     assert mask[1].tolist() == [False, False, False, True, True]  # west (toward 0), hold
 
 
-def test_a_diagonal_tight_link_allows_both_axes_toward():
+def test_a_diagonal_link_of_length_r_allows_both_axes_toward():
     mask = action_mask(pos((2, 1), (4, 3)), 10, 5, comm_d2=8)[0]  # d2 = 8 = R^2
     assert mask[0].tolist() == [True, False, True, False, True]  # north, east, hold
     assert mask[1].tolist() == [False, True, False, True, True]  # south, west, hold
 
 
-def test_slack_links_and_links_outside_the_rng_constrain_nothing():
-    # R = 5: agents 2 apart are slack; only the walls mask moves (agent 0 is in the corner)
+def test_short_links_and_links_outside_the_rng_constrain_nothing():
+    # R = 5: a link of length 2 survives any moves; only the walls mask moves (agent 0 is in
+    # the corner)
     mask = action_mask(pos((0, 0), (2, 0)), 10, 5, comm_d2=25)[0]
     assert mask[0].tolist() == [True, False, True, False, True]
     assert mask[1].tolist() == [True, False, True, True, True]
