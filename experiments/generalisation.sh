@@ -3,6 +3,7 @@
 # depend on N) at the paper preset (30 x 30, sigma = 5, R = 15), two seeds, each evaluated at
 # every M, beside every baseline at every M. Resumable: finished runs are skipped.
 #   bash experiments/generalisation.sh [OUT]   (default: multirun/generalisation)
+#   BASELINES=formation bash experiments/generalisation.sh   # only these baselines again
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-multirun/generalisation}
@@ -16,7 +17,7 @@ for seed in 0 1; do
       threads=1 hydra.run.dir="$run/on_M$m/hydra" 2>&1 | grep -v Warn | tail -2 | head -1
   done
 done
-for b in random lawnmower greedy formation; do
+for b in ${BASELINES:-random lawnmower greedy formation}; do
   for m in 2 3 4 5 6 7 8; do
     .venv/bin/covrl-baseline baseline=$b env.n_agents=$m eval.gif=false threads=1 \
       hydra.run.dir="$out/baselines/${b}_M$m" 2>&1 | grep -v Warn | tail -1

@@ -3,6 +3,7 @@
 # training), then scored with 0, 1 and 2 agents of each episode failing at step 250, beside
 # every baseline under the same failures. Resumable: finished runs are skipped.
 #   bash experiments/robustness.sh [OUT]   (default: multirun/robustness)
+#   BASELINES=formation bash experiments/robustness.sh   # only these baselines again
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-multirun/robustness}
@@ -19,7 +20,7 @@ for seed in 0 1; do
       | tail -2 | head -1
   done
 done
-for b in random lawnmower greedy formation; do
+for b in ${BASELINES:-random lawnmower greedy formation}; do
   for k in 0 1 2; do
     # shellcheck disable=SC2086
     .venv/bin/covrl-baseline baseline=$b $env eval.failures=$k eval.gif=false threads=1 \

@@ -1,12 +1,13 @@
 """The connectivity shield: for each agent, the moves after which no joint choice of allowed
 moves can disconnect the team.
 
-Guarantee: if every agent takes any move its mask allows, every edge of the relative
-neighbourhood graph (RNG) of the current communication graph survives the step, and since the
-RNG contains a minimum spanning tree of the graph, a connected team stays connected. Holding
-is always allowed, so no mask is empty. A move the env refuses (out of D, into an obstacle,
-or undone by collision resolution) leaves the agent where it was, which is holding: the
-guarantee holds with collision resolution on or off.
+Guarantee (collision resolution off): if every agent takes any move its mask allows, every
+edge of the relative neighbourhood graph (RNG) of the current communication graph survives the
+step, and since the RNG contains a minimum spanning tree of the graph, a connected team stays
+connected. Holding is always allowed, so no mask is empty. A move the env refuses (out of D,
+into an obstacle) leaves the agent where it was, which is holding, so obstacles keep the
+guarantee; collision resolution's NE/SW displacement does not (docs/model.md has its measured
+rate).
 
 - The RNG keeps a link (i, j) unless some agent k is strictly closer to both i and j than
   they are to each other. Such a k is a neighbour of i and of j, so each agent decides the
