@@ -38,7 +38,9 @@ def test_link_moves_by_hand():
 @pytest.mark.parametrize("comm_d2", [1, 2, 4, 8, 9, 16, 24, 25, 50, 225])
 def test_link_moves_keep_every_link_and_contain_the_moves_toward(comm_d2):
     """By brute force over every offset within R: the two ends' sets are S(delta) and
-    -S(delta); any pair of their moves keeps the link; every move toward is in; hold is in."""
+    -S(delta); any pair of their moves keeps the link; every move toward is in; hold is in; a
+    link no pair of moves can break allows everything (so the toward-only rule before it is a
+    subset)."""
     table = link_moves(comm_d2, 40)
     r = (table.shape[0] - 1) // 2
     moves = torch.tensor(MOVES)
@@ -55,6 +57,9 @@ def test_link_moves_keep_every_link_and_contain_the_moves_toward(comm_d2):
                     assert (after * after).sum() <= comm_d2, (dx, dy, a, b)
             toward = (torch.tensor((dx, dy)) * moves[:4]).sum(-1) > 0
             assert mine[:4][toward].all()
+            after = torch.tensor((dx, dy)) - moves.view(5, 1, 2) - moves.view(1, 5, 2)
+            if (after * after).sum(-1).max() <= comm_d2:  # no pair can break it: no constraint
+                assert mine.all()
 
 
 def test_a_link_of_length_r_lets_each_end_only_hold_or_close_in():
