@@ -115,9 +115,10 @@ def action_mask(position: torch.Tensor, width: int, height: int, comm_d2: int,
         table = link_moves(comm_d2, max(width, height) - 1)
     table = table.to(position.device)
     side = table.shape[0]
-    delta = pairwise_offset(position).clamp(-(side // 2), side // 2) + side // 2  # off links
-    flat = (delta[..., 1] * side + delta[..., 0]).flatten()  # [B * N * N]
-    per_link = table.view(-1, 5).index_select(0, flat).view(*delta.shape[:-1], 5)  # S(q_j-q_i)
+    # the table's row and column of each offset q_j - q_i (clamped where there is no link)
+    cell = pairwise_offset(position).clamp(-(side // 2), side // 2) + side // 2
+    flat = (cell[..., 1] * side + cell[..., 0]).flatten()  # [B * N * N]
+    per_link = table.view(-1, 5).index_select(0, flat).view(*cell.shape[:-1], 5)  # S(q_j-q_i)
     keeps = (~rng_links(position, comm_d2, alive).unsqueeze(-1) | per_link).all(2)
     allowed = keeps & inside
     if alive is not None:
