@@ -75,6 +75,8 @@ class ModelConfig:
     activation: str = MISSING
     share_params: bool = MISSING
     agent_index: int = MISSING
+    prior: str | None = MISSING
+    prior_logit: float = MISSING
 
 
 @dataclass

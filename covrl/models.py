@@ -8,17 +8,23 @@ sees every agent's observation (``AgentMLP(centralized=True)``). That flag,
 What an agent observes is ``model.inputs``: keys under ``"agents"``, flattened per agent and
 concatenated (``observation``, the paper's, or the learning views of
 :mod:`covrl.envs.views`). Where the env outputs the shield's ``("agents", "action_mask")``,
-the actor samples only allowed moves (``MaskedCategorical``).
+the actor samples only allowed moves (``MaskedCategorical``). With ``model.prior`` set to a
+baseline, the actor is a residual policy: its logits are the network's plus
+``model.prior_logit`` on the move that baseline would take, so it starts as the baseline and
+PPO learns where to leave it (it then reads what the baseline reads, every agent's position).
 """
 
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torch.distributions import Categorical
 from torchrl.modules import MaskedCategorical, PopArtValueNorm, ProbabilisticActor, ValueOperator
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
+
+from covrl.baselines import BASELINES
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
@@ -162,6 +168,24 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
     return OnInputs(mlp, encoders, index)
 
 
+class ResidualLogits(TensorDictModuleBase):
+    """The network's logits plus ``bonus`` on the move ``prior`` (a baseline) takes:
+    ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018)."""
+
+    def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float):
+        super().__init__()
+        self.logits, self.prior, self.bonus = logits, prior, bonus
+        self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys]))
+        self.out_keys = list(logits.out_keys)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        move = self.prior(td.select(*self.prior.in_keys, strict=False))[ACTION]
+        self.logits(td)
+        key = self.out_keys[0]
+        logits = td.get(key)
+        return td.set(key, logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1]))
+
+
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     """Section IV: hidden layers of ``num_cells`` then 5 logits, a categorical over eq. (6)
     (masked by the shield where the env has one). Deterministic exploration (evaluation)
@@ -170,6 +194,15 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     in_keys = _inputs(env, model_cfg)[0]
     logits = TensorDictModule(_network(env, model_cfg, n_actions, False, device),
                               in_keys=in_keys, out_keys=[("agents", "logits")])
+    if model_cfg.prior is not None:
+        if model_cfg.prior not in BASELINES:
+            raise ValueError(f"model.prior={model_cfg.prior!r} is not allowed: model.prior "
+                             f"must be null or one of {sorted(BASELINES)}")
+        if not model_cfg.prior_logit > 0:
+            raise ValueError(f"model.prior_logit={model_cfg.prior_logit!r} is not allowed: "
+                             f"model.prior_logit must be > 0")
+        logits = ResidualLogits(logits, BASELINES[model_cfg.prior](env),
+                                model_cfg.prior_logit)
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,

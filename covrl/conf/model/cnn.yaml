@@ -12,3 +12,5 @@ num_cells: [256]
 activation: relu
 share_params: false       # recipe=covrl sets true
 agent_index: 0            # K > 0: append each agent's index, one-hot over K >= N (a shared network can tell agents apart); 0: off
+prior: null               # a baseline (formation, greedy ...): a residual policy on its moves (reads what it reads); null: off
+prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
