@@ -194,7 +194,7 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     in_keys = _inputs(env, model_cfg)[0]
     logits = TensorDictModule(_network(env, model_cfg, n_actions, False, device),
                               in_keys=in_keys, out_keys=[("agents", "logits")])
-    if model_cfg.prior is not None:
+    if model_cfg.get("prior") is not None:  # runs saved before model.prior have none
         if model_cfg.prior not in BASELINES:
             raise ValueError(f"model.prior={model_cfg.prior!r} is not allowed: model.prior "
                              f"must be null or one of {sorted(BASELINES)}")

@@ -5,7 +5,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.envs import CoverageEnv
-from covrl.models import AgentMLP, make_actor, make_critic
+from covrl.models import AgentMLP, ResidualLogits, make_actor, make_critic
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
              coarse_size=4)
@@ -140,3 +140,35 @@ def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
         2 + 8 * 8 + 8  # one-hot over 8, whatever N (<= 8) is
     with pytest.raises(ValueError, match="model.agent_index"):
         make_actor(env, cfg_of("model.agent_index=2").model, "cpu")
+
+
+def test_a_residual_actor_adds_the_bonus_on_its_priors_move(cfg_of):
+    """model.prior: logits = the network's + prior_logit on the baseline's move; argmax with a
+    large bonus is the baseline, move for move, along a rollout."""
+    from covrl.baselines import FormationBaseline
+
+    env = CoverageEnv(num_envs=4, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, collision_resolution=False, seed=0,
+                      compile=False)
+    residual = make_actor(env, cfg_of("recipe=covrl", "model.prior=formation",
+                                      "model.prior_logit=100").model, "cpu")
+    network = next(m for m in residual.modules() if isinstance(m, ResidualLogits)).logits
+    formation = FormationBaseline(env)
+    td = env.reset()
+    for _ in range(20):
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            net = network(td.clone())["agents", "logits"]
+            out = residual(td.clone())
+        move = formation(td.clone())["agents", "action"]
+        bonus = 100 * torch.nn.functional.one_hot(move, 5)
+        torch.testing.assert_close(out["agents", "logits"], net + bonus)
+        assert torch.equal(out["agents", "action"], move)
+        td = env.step(td.set(("agents", "action"), move))["next"]
+
+
+@pytest.mark.parametrize(("override", "match"), [("model.prior=nobody", "model.prior"),
+                                                 ("model.prior_logit=0", "model.prior_logit")])
+def test_a_bad_prior_is_refused(cfg_of, override, match):
+    model = cfg_of("recipe=covrl", "model.prior=formation", override).model
+    with pytest.raises(ValueError, match=match):
+        make_actor(CoverageEnv(n_agents=2, shield=True), model, "cpu")

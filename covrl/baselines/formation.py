@@ -65,7 +65,7 @@ class FormationBaseline(TensorDictModuleBase):
         self.spacing = spacing
         self.y_bot = min(max(1, sigma), p.height - 1)
         self.y_top = max(self.y_bot, p.height - 1 - sigma)
-        self.register_buffer("lanes", x.to(env.device))
+        self.register_buffer("lanes", x.to(env.device), persistent=False)
 
     def leader_move(self, position: torch.Tensor) -> torch.Tensor:
         """The tour's move from the leader's cells ``[B, 2]`` -> ``[B]``."""

@@ -69,9 +69,10 @@ class GreedyBaseline(TensorDictModuleBase):
         self.gamma = float(gamma)
         cells = torch.arange(self.width * self.height, device=env.device)
         self.register_buffer("cell_xy", torch.stack((cells % self.width,
-                                                     cells // self.width), -1))
-        self.register_buffer("actions", torch.arange(5, device=env.device))
-        self.register_buffer("free", free_cells(env.params, env.device))  # no obstacle
+                                                     cells // self.width), -1), persistent=False)
+        self.register_buffer("actions", torch.arange(5, device=env.device), persistent=False)
+        self.register_buffer("free", free_cells(env.params, env.device),
+                             persistent=False)  # no obstacle
 
     def targets(self, position: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Best cell ``(x, y)`` of each agent ``[B, N, 2]`` from its map ``z [B, N, M]``."""

@@ -74,8 +74,8 @@ class LawnmowerBaseline(TensorDictModuleBase):
                              f"lawnmower needs a strip with an even number of cells (a closed "
                              f"tour); an odd x odd grid for one agent has none")
         self.height = height
-        self.register_buffer("x0", x0.to(env.device))
-        self.register_buffer("x1", x1.to(env.device))
+        self.register_buffer("x0", x0.to(env.device), persistent=False)
+        self.register_buffer("x1", x1.to(env.device), persistent=False)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
