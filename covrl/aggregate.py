@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 from matplotlib.figure import Figure
 
+from covrl.envs.dynamics import REWARD_TERMS
 from covrl.report import (
     BASELINES,
     COLOURS,
@@ -174,7 +175,7 @@ def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
     return lines
 
 
-TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision")
+TERMS = REWARD_TERMS
 
 
 def better_algorithm(methods: dict[str, list[Run]], recipe: str) -> str | None:
@@ -204,10 +205,11 @@ def reward_shares(runs: list[Run]) -> dict[str, float]:
     shares = []
     for run in runs:
         last = {t: read_reward_curve(run, f"reward_terms/{t}")[1] for t in TERMS}
-        if all(len(v) for v in last.values()):
+        last = {t: v for t, v in last.items() if len(v)}  # runs from before a term was logged
+        if last:
             total = sum(abs(v[-1]) for v in last.values()) or 1.0
             shares.append({t: abs(v[-1]) / total for t, v in last.items()})
-    return {t: float(np.mean([s[t] for s in shares])) for t in TERMS} if shares else {}
+    return {t: float(np.mean([s.get(t, 0.0) for s in shares])) for t in TERMS} if shares else {}
 
 
 def shortfall_notes(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:

@@ -22,12 +22,13 @@ from covrl.envs.grid import MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
 
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
-REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision")
+REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
+                "awareness")
 
 
 INITS = ("connected", "uniform")
 CONSENSUS = ("neighbors", "component")
-REWARDS = ("paper", "team")
+REWARDS = ("paper", "team", "awareness")
 
 
 def _require(ok: bool, name: str, value, allowed: str) -> None:
@@ -67,7 +68,8 @@ class CoverageParams:
     h_D: float = 20.0                          # (8c), penalty magnitude
     h_B: float = 1.0                           # (8d), penalty magnitude
     h_S: float = 20.0                          # (8e), penalty magnitude
-    reward: str = "paper"                      # (8a), (8b) on the own map, or the team's
+    h_Z: float = 100.0                         # awareness level, in place of (8a), (8b)
+    reward: str = "paper"                      # (8a), (8b) on the own map or the team's: REWARDS
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
@@ -115,7 +117,7 @@ class CoverageParams:
         collision_distance = (self.cell_size if self.collision_distance is None
                               else self.collision_distance)
         _require(collision_distance >= 0, "collision_distance", self.collision_distance, ">= 0")
-        for name in ("h_A", "h_E", "h_T", "h_C", "h_D", "h_B", "h_S"):
+        for name in ("h_A", "h_E", "h_T", "h_C", "h_D", "h_B", "h_S", "h_Z"):
             _require(getattr(self, name) >= 0, name, getattr(self, name),
                      ">= 0 (the sign of each term is in eq. 8)")
         derived = dict(grid_size=(int(w), int(h)), width=int(w), height=int(h),
@@ -519,17 +521,23 @@ def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T:
     return after - before, exploration_flags(sensed & free, record, step, h_T)
 
 
-def reward_terms(p: CoverageParams, gain, explore, connected, out_of_bounds,
+def reward_terms(p: CoverageParams, gain, explore, mean_z, connected, out_of_bounds,
                  collided, alive) -> dict[str, torch.Tensor]:
-    """Eqs. (8a)-(8e), each ``[B, N]``; (8f) is their sum. ``gain [B, N]``: the change of
-    the summed Z that (8a) weighs. A failed agent (``alive [B, N]`` False) gets 0."""
+    """Eqs. (8a)-(8e), each ``[B, N]``, and ``awareness``; (8f) is their sum. ``gain [B, N]``:
+    the change of the summed Z that (8a) weighs. With ``reward="awareness"`` (8a) and (8b)
+    are 0 and ``awareness`` is ``h_Z`` times the own map's mean Z (``mean_z [B, N]``, what
+    Table I's mean awareness averages over the steps); else it is 0. A failed agent
+    (``alive [B, N]`` False) gets 0."""
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
+    level = p.reward == "awareness"
     terms = {
-        "awareness_gain": p.h_A * gain,
-        "exploration": p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32),
+        "awareness_gain": torch.zeros_like(gain) if level else p.h_A * gain,
+        "exploration": (torch.zeros_like(gain) if level else
+                        p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32)),
         "connectivity": connectivity.expand_as(gain),
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
+        "awareness": p.h_Z * mean_z if level else torch.zeros_like(gain),
     }
     return terms if alive is None else {k: torch.where(alive, v, 0.0) for k, v in terms.items()}
 
@@ -643,7 +651,8 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     else:
         gain = z_sum - state.z_sum
         explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
-    terms = reward_terms(p, gain, explore, g.connected, out_of_bounds, collided, working)
+    terms = reward_terms(p, gain, explore, out["mean_z"], g.connected, out_of_bounds, collided,
+                         working)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
 

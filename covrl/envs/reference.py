@@ -97,7 +97,8 @@ class ReferenceCoverage:
             old_zeta, old_tau = self.zeta[e].copy(), self.tau[e].copy()
             z_old = self.normalise(old_zeta)
             out = {k_: np.zeros(n) for k_ in
-                   ("awareness_gain", "exploration", "connectivity", "boundary", "collision")}
+                   ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
+                    "awareness")}
             for i in range(n):
                 members = [j for j in range(n) if hood[i][j]]
                 zmax = np.max([old_zeta[j] for j in members], axis=0)
@@ -109,8 +110,11 @@ class ReferenceCoverage:
                 self.tau[e, i] = np.where(any_sensed, k, tmax)
                 explore = sensed[i] & self.free & (old_tau[i] <= k - p.h_T)
                 z_new = self.normalise(self.zeta[e, i])
-                out["awareness_gain"][i] = p.h_A * np.sum((z_new - z_old[i])[self.free])
-                out["exploration"][i] = p.h_E * explore.sum()
+                if p.reward == "awareness":
+                    out["awareness"][i] = p.h_Z * np.mean(z_new[self.free])
+                else:
+                    out["awareness_gain"][i] = p.h_A * np.sum((z_new - z_old[i])[self.free])
+                    out["exploration"][i] = p.h_E * explore.sum()
                 out["connectivity"][i] = p.h_C if clusters == 1 else -p.h_D
                 out["boundary"][i] = -p.h_B * oob[i]
                 out["collision"][i] = -p.h_S * collided[i]

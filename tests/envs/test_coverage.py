@@ -32,7 +32,8 @@ def test_keys_shapes_and_dtypes():
     assert nxt["agents", "reward"].shape == (3, 4, 1)
     info = nxt["agents", "info"]
     assert sorted(info.keys()) == sorted(
-        ["awareness_gain", "exploration", "connectivity", "boundary", "collision"])
+        ["awareness_gain", "exploration", "connectivity", "boundary", "collision",
+         "awareness"])
     total = sum(info[k] for k in info.keys())
     assert torch.allclose(total, nxt["agents", "reward"])
     for key, dtype in (("lambda2", torch.float32), ("connected", torch.bool),
@@ -54,6 +55,8 @@ CONFIGS = [
          collision_distance=1.5),
     dict(n_agents=3, grid_size=(9, 7), sensing_radius=[1.0, 2.5, 0.5], beta=[1.0, 0.4, 2.5],
          comm_range=4.0),  # a heterogeneous team: sigma_i and beta_i of (2)
+    dict(n_agents=3, grid_size=(6, 5), sensing_radius=1.5, comm_range=2.5, reward="awareness",
+         h_Z=7.0),  # the awareness level in place of (8a), (8b)
     dict(n_agents=2, grid_size=(5, 4), sensing_radius=1.0, comm_range=2.0,
          alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
     dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles

@@ -22,4 +22,4 @@ warm_start: null          # null, or a baseline (greedy, formation ...) whose mo
 warm_start_episodes: 50   # the controller's episodes to clone
 warm_start_epochs: 10     # passes over them (minibatch_size frames at lr)
 warm_start_rounds: 3      # DAgger rounds: 1 is behaviour cloning; then the actor drives
-warm_start_critic_iterations: 5  # first PPO iterations after a warm start: critic only
+warm_start_critic_iterations: 5  # first PPO iterations after a warm start (or with model.prior): critic only
