@@ -113,6 +113,10 @@ def test_the_covrl_recipe_sets_its_pieces_and_overrides_apply_on_top(cfg_of):
     assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "paper"
     assert covrl.env.view_radius == 3 and covrl.algo.name == "mappo"
     assert list(covrl.model.inputs) == ["observation"]
+    residual = cfg_of("recipe=residual", "model.prior_logit=5")
+    assert residual.recipe == "residual" and residual.env.shield and residual.model.share_params
+    assert residual.env.reward == "awareness" and residual.model.prior == "formation"
+    assert residual.model.prior_logit == 5 and covrl.model.prior is None
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
@@ -320,3 +324,31 @@ def test_a_warm_start_clones_the_controller_before_ppo(tmp_path, tiny_cfg):
     assert result["config"]["train"]["warm_start"] == "formation"
     with pytest.raises(ValueError, match="train.warm_start"):
         warm_start.teacher_rollouts(tiny_cfg("train.warm_start=nobody"), actor, "cpu")
+
+
+def test_a_residual_run_starts_as_its_prior_and_first_trains_only_its_critic(tmp_path,
+                                                                            tiny_cfg):
+    """recipe=residual: with a bonus no network logit can outweigh, the trained policy scores
+    exactly what the formation sweep scores; and in the first
+    train.warm_start_critic_iterations (5) iterations only the critic learns, so after 2 the
+    actor's weights are still its initial ones."""
+    from covrl.baselines.run import run as run_baseline
+    from covrl.models import make_actor
+    from covrl.train import make_train_env
+
+    cfg = tiny_cfg("recipe=residual", "model.prior_logit=1000")
+    result = train(cfg, tmp_path / "residual")
+    assert result["recipe"] == "residual" and result["iterations"] == 2
+    formation = run_baseline(tiny_cfg("baseline=formation", "env.shield=true",
+                                      name="baseline"), tmp_path / "formation")
+    assert result["mean_awareness"] == pytest.approx(formation["mean_awareness"], abs=1e-6)
+    assert result["connectivity_score"] == formation["connectivity_score"] == 100.0
+
+    cfg = tiny_cfg("recipe=residual")  # a bonus of 3: the actor's gradients are not 0
+    train(cfg, tmp_path / "bonus3")
+    torch.manual_seed(cfg.train.seed)  # the initial actor, as train_and_evaluate builds it
+    initial = make_actor(make_train_env(cfg), cfg.model, "cpu").state_dict()
+    saved = torch.load(tmp_path / "bonus3" / "checkpoints" / "last.pt",
+                       weights_only=False)["actor"]
+    assert initial.keys() == saved.keys()
+    assert all(torch.equal(initial[k], saved[k]) for k in initial)
