@@ -29,6 +29,7 @@ from covrl.baselines import BASELINES
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
 MASK = ("agents", "action_mask")
+ALIVE = ("agents", "alive")
 
 
 class ConvEncoder(nn.Module):
@@ -179,7 +180,8 @@ class ResidualLogits(TensorDictModuleBase):
         self.out_keys = list(logits.out_keys)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        move = self.prior(td.select(*self.prior.in_keys, strict=False))[ACTION]
+        # a copy of what it reads (the failed agents too), so its move is no action of td
+        move = self.prior(td.select(*self.prior.in_keys, ALIVE, strict=False))[ACTION]
         self.logits(td)
         key = self.out_keys[0]
         logits = td.get(key)

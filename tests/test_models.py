@@ -164,6 +164,12 @@ def test_a_residual_actor_adds_the_bonus_on_its_priors_move(cfg_of):
         torch.testing.assert_close(out["agents", "logits"], net + bonus)
         assert torch.equal(out["agents", "action"], move)
         td = env.step(td.set(("agents", "action"), move))["next"]
+    td["agents", "alive"][:, 0] = False  # the prior sees who has failed: agent 1 leads
+    with torch.no_grad():
+        bonus = residual(td.clone())["agents", "logits"] - network(td.clone())["agents", "logits"]
+    move = formation(td.clone())["agents", "action"]
+    assert torch.equal(bonus.argmax(-1), move) and (move != formation(td.exclude(
+        ("agents", "alive")))["agents", "action"]).any()
 
 
 @pytest.mark.parametrize(("override", "match"), [("model.prior=nobody", "model.prior"),
