@@ -175,9 +175,6 @@ def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
     return lines
 
 
-TERMS = REWARD_TERMS
-
-
 def better_algorithm(methods: dict[str, list[Run]], recipe: str) -> str | None:
     """``ippo<recipe>`` or ``mappo<recipe>``, whichever has the higher mean awareness."""
     present = [a for a in (f"ippo{recipe}", f"mappo{recipe}") if methods.get(a)]
@@ -204,12 +201,14 @@ def reward_shares(runs: list[Run]) -> dict[str, float]:
     iteration's episodes, averaged over the runs that logged them."""
     shares = []
     for run in runs:
-        last = {t: read_reward_curve(run, f"reward_terms/{t}")[1] for t in TERMS}
+        last = {t: read_reward_curve(run, f"reward_terms/{t}")[1] for t in REWARD_TERMS}
         last = {t: v for t, v in last.items() if len(v)}  # runs from before a term was logged
         if last:
             total = sum(abs(v[-1]) for v in last.values()) or 1.0
             shares.append({t: abs(v[-1]) / total for t, v in last.items()})
-    return {t: float(np.mean([s.get(t, 0.0) for s in shares])) for t in TERMS} if shares else {}
+    if not shares:
+        return {}
+    return {t: float(np.mean([s.get(t, 0.0) for s in shares])) for t in REWARD_TERMS}
 
 
 def shortfall_notes(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:

@@ -178,7 +178,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     try:
         for data in collector if frames < total_frames else ():
             collected = time.perf_counter()
-            actor_learns = not (cfg.train.warm_start or cfg.model.get("prior")) or \
+            actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
                 iteration >= cfg.train.warm_start_critic_iterations
             losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
             collector.update_policy_weights_()

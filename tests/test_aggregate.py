@@ -66,7 +66,8 @@ def test_the_row_table_counts_the_rows_a_recipe_wins():
 
 def test_a_row_below_the_paper_gets_a_measured_note(tmp_path):
     g = groups([0.4, 0.4], [0.5, 0.5], [0.6, 0.6], [0.65, 0.65])
-    terms = ",".join(f"reward_terms/{t}" for t in aggregate.TERMS)
+    # a run from before the awareness term: the five terms of eq. (8) only
+    terms = ",".join(f"reward_terms/{t}" for t in aggregate.REWARD_TERMS[:5])
     for s, r in enumerate(g[A]["mappo"]):
         folder = tmp_path / f"mappo{s}"
         folder.mkdir()

@@ -69,7 +69,7 @@ class CoverageParams:
     h_B: float = 1.0                           # (8d), penalty magnitude
     h_S: float = 20.0                          # (8e), penalty magnitude
     h_Z: float = 100.0                         # awareness level, in place of (8a), (8b)
-    reward: str = "paper"                      # (8a), (8b) on the own map or the team's: REWARDS
+    reward: str = "paper"                      # how (8a), (8b) are paid: REWARDS
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
