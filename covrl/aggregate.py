@@ -208,7 +208,8 @@ def reward_shares(runs: list[Run]) -> dict[str, float]:
             shares.append({t: abs(v[-1]) / total for t, v in last.items()})
     if not shares:
         return {}
-    return {t: float(np.mean([s.get(t, 0.0) for s in shares])) for t in REWARD_TERMS}
+    return {t: float(np.mean([s.get(t, 0.0) for s in shares])) for t in REWARD_TERMS
+            if any(t in s for s in shares)}  # no term that no run logged
 
 
 def shortfall_notes(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:

@@ -88,3 +88,4 @@ def test_a_row_below_the_paper_gets_a_measured_note(tmp_path):
     assert "waits 30 steps for its next visit (greedy: 10)" in notes[0]
     assert "0.310 against 0.305 over the 10 before: flat" in notes[0]
     assert "60% awareness_gain (exploration 30%, connectivity 5%, boundary 5%" in notes[0]
+    assert "awareness 0%" not in notes[0]  # a term the run never logged is not listed
