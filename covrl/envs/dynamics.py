@@ -521,23 +521,22 @@ def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T:
     return after - before, exploration_flags(sensed & free, record, step, h_T)
 
 
-def reward_terms(p: CoverageParams, gain, explore, mean_z, connected, out_of_bounds,
+def reward_terms(p: CoverageParams, gain, explored, level, connected, out_of_bounds,
                  collided, alive) -> dict[str, torch.Tensor]:
     """Eqs. (8a)-(8e), each ``[B, N]``, and ``awareness``; (8f) is their sum. ``gain [B, N]``:
-    the change of the summed Z that (8a) weighs. With ``reward="awareness"`` (8a) and (8b)
-    are 0 and ``awareness`` is ``h_Z`` times the own map's mean Z (``mean_z [B, N]``, what
-    Table I's mean awareness averages over the steps); else it is 0. A failed agent
-    (``alive [B, N]`` False) gets 0."""
+    the change of the summed Z that (8a) weighs; ``explored [B, N]``: the number of cells
+    (8b) pays for; ``level [B, N]``: the own map's mean Z that ``awareness`` weighs (what
+    Table I's mean awareness averages over the steps). Each is 0 where its reward does not
+    pay it (``reward="awareness"``: ``gain`` and ``explored``; the others: ``level``). A
+    failed agent (``alive [B, N]`` False) gets 0."""
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
-    level = p.reward == "awareness"
     terms = {
-        "awareness_gain": torch.zeros_like(gain) if level else p.h_A * gain,
-        "exploration": (torch.zeros_like(gain) if level else
-                        p.h_E * explore.flatten(2).sum(-1, dtype=torch.float32)),
+        "awareness_gain": p.h_A * gain,
+        "exploration": p.h_E * explored,
         "connectivity": connectivity.expand_as(gain),
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
-        "awareness": p.h_Z * mean_z if level else torch.zeros_like(gain),
+        "awareness": p.h_Z * level,
     }
     return terms if alive is None else {k: torch.where(alive, v, 0.0) for k, v in terms.items()}
 
@@ -645,13 +644,18 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     new = CoverageState(position, awareness, last_visit, state.z_sum, k, state.failure_step)
     out = outputs(new, g, p)
     z_sum = out["z_sum"]
-    if p.reward == "team":
-        gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k, p.h_T,
-                                                  free)
+    zeros = torch.zeros_like(z_sum)
+    if p.reward == "awareness":  # the level of Z in place of (8a), (8b)
+        gain, explored, level = zeros, zeros, out["mean_z"]
     else:
-        gain = z_sum - state.z_sum
-        explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
-    terms = reward_terms(p, gain, explore, out["mean_z"], g.connected, out_of_bounds, collided,
+        if p.reward == "team":
+            gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k,
+                                                      p.h_T, free)
+        else:
+            gain = z_sum - state.z_sum
+            explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
+        explored, level = explore.flatten(2).sum(-1, dtype=torch.float32), zeros
+    terms = reward_terms(p, gain, explored, level, g.connected, out_of_bounds, collided,
                          working)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
