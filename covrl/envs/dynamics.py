@@ -28,7 +28,7 @@ REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "co
 
 INITS = ("connected", "uniform")
 CONSENSUS = ("neighbors", "component")
-REWARDS = ("paper", "team", "awareness")
+REWARDS = ("paper", "team", "awareness", "refresh")
 
 
 def _require(ok: bool, name: str, value, allowed: str) -> None:
@@ -68,7 +68,7 @@ class CoverageParams:
     h_D: float = 20.0                          # (8c), penalty magnitude
     h_B: float = 1.0                           # (8d), penalty magnitude
     h_S: float = 20.0                          # (8e), penalty magnitude
-    h_Z: float = 100.0                         # awareness level, in place of (8a), (8b)
+    h_Z: float = 100.0                         # awareness (level or refresh), for (8a), (8b)
     reward: str = "paper"                      # how (8a), (8b) are paid: REWARDS
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
@@ -521,6 +521,42 @@ def team_gain_and_exploration(state: CoverageState, z, sensed, reach, step, h_T:
     return after - before, exploration_flags(sensed & free, record, step, h_T)
 
 
+def lasting(zeta: torch.Tensor, alpha) -> torch.Tensor:
+    """How many steps' worth of awareness a cell's raw ``zeta`` holds if nobody senses it
+    again: ``sum_{k >= 0} min(zeta (1 - alpha)^k, 1)``, in closed form. It is 1 a step for
+    the ``m`` steps that ``zeta`` stays at or above 1, then a geometric tail; ``min(zeta, 1)``
+    stands in for Z of (7), which it bounds within 7%."""
+    rate = -torch.log1p(-alpha)
+    m = torch.where(zeta >= 1, torch.floor(torch.log(zeta.clamp_min(1)) / rate) + 1, 0.0)
+    return m + zeta * torch.exp(-m * rate) / alpha
+
+
+def refresh_level(awareness, sensed, p: CoverageParams, working, free) -> torch.Tensor:
+    """``reward="refresh"``: each agent's part of the awareness the team's sensing adds at
+    this step, counted over the steps it lasts, ``[B, N]``.
+
+    The team's record of a cell is the freshest working agent's raw zeta; decayed by (1) it
+    is ``d``, and this step's sensing (every working agent's beta where it senses) lifts it to
+    ``d + g``. The sensing is worth ``lasting(d + g) - lasting(d)``: summed over the steps of
+    an episode these telescope to the sum of the team record's awareness, the level reward's
+    quantity, but each is paid when the sensing happens. Each agent gets the part
+    ``beta_i s_il / g`` of each cell's worth, so two agents over one cell split it; the team's
+    total is scaled by ``N / M`` to match the level reward's mean Z per agent.
+    ``free [H, W]`` (0 where blocked), ``working [B, N]`` or None.
+    """
+    tiny = torch.finfo(awareness.dtype).tiny
+    strength = torch.tensor(p.betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
+    sensing = torch.where(sensed, strength, 0.0)
+    record = awareness if working is None else \
+        torch.where(working[..., None, None], awareness, tiny)
+    alpha = torch.as_tensor(p.decay, device=awareness.device)
+    decayed = (1.0 - alpha) * record.amax(1)  # [B, H, W]
+    total = sensing.sum(1)
+    worth = (lasting(decayed + total, alpha) - lasting(decayed, alpha)) * free
+    share = sensing / total.clamp_min(tiny).unsqueeze(1)
+    return (share * worth.unsqueeze(1)).flatten(2).sum(-1) * (p.n_agents / p.n_free)
+
+
 def reward_terms(p: CoverageParams, gain, explored, level, connected, out_of_bounds,
                  collided, alive) -> dict[str, torch.Tensor]:
     """Eqs. (8a)-(8e), each ``[B, N]``, and ``awareness``; (8f) is their sum. ``gain [B, N]``:
@@ -647,6 +683,9 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     zeros = torch.zeros_like(z_sum)
     if p.reward == "awareness":  # the level of Z in place of (8a), (8b)
         gain, explored, level = zeros, zeros, out["mean_z"]
+    elif p.reward == "refresh":  # the same level, paid to whoever restores it
+        level = refresh_level(state.awareness, sensed, p, working, free)
+        gain, explored = zeros, zeros
     else:
         if p.reward == "team":
             gain, explore = team_gain_and_exploration(state, out["z"], sensed, g.reach, k,

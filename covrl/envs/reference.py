@@ -35,6 +35,15 @@ class ReferenceCoverage:
             return np.where(zeta <= 1, zeta / (1 + zeta**10) ** 0.1,
                             1 / (1 + zeta ** -10.0) ** 0.1)
 
+    @staticmethod
+    def lasting(zeta, alpha):
+        """sum over k >= 0 of min(zeta (1 - alpha)^k, 1), term by term until it is tiny."""
+        total, term = np.zeros_like(zeta), np.array(zeta, dtype=np.float64)
+        while np.any(term >= 1):
+            total += np.minimum(term, 1)
+            term = term * (1 - alpha)
+        return total + term / alpha  # the rest of the sum, all below 1: geometric
+
     def _sensed(self, q, i):
         xs, ys = self.cells
         return (xs - q[0]) ** 2 + (ys - q[1]) ** 2 <= self.p.sense_d2[i]
@@ -99,6 +108,17 @@ class ReferenceCoverage:
             out = {k_: np.zeros(n) for k_ in
                    ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
                     "awareness")}
+            if p.reward == "refresh":  # each agent's part of what the team's sensing restores
+                alpha = np.asarray(p.alpha)
+                sensing = np.array([p.betas[j] * sensed[j] for j in range(n)])
+                total = sensing.sum(0)
+                decayed = (1 - alpha) * old_zeta.max(0)
+                lasting = self.lasting(decayed + total, alpha) - self.lasting(decayed, alpha)
+                for i in range(n):
+                    part = np.divide(sensing[i], total, out=np.zeros_like(total),
+                                     where=total > 0)
+                    out["awareness"][i] = (p.h_Z * n / self.free.sum()
+                                           * np.sum((lasting * part)[self.free]))
             for i in range(n):
                 members = [j for j in range(n) if hood[i][j]]
                 zmax = np.max([old_zeta[j] for j in members], axis=0)
@@ -112,7 +132,7 @@ class ReferenceCoverage:
                 z_new = self.normalise(self.zeta[e, i])
                 if p.reward == "awareness":
                     out["awareness"][i] = p.h_Z * np.mean(z_new[self.free])
-                else:
+                elif p.reward != "refresh":
                     out["awareness_gain"][i] = p.h_A * np.sum((z_new - z_old[i])[self.free])
                     out["exploration"][i] = p.h_E * explore.sum()
                 out["connectivity"][i] = p.h_C if clusters == 1 else -p.h_D

@@ -57,6 +57,11 @@ CONFIGS = [
          comm_range=4.0),  # a heterogeneous team: sigma_i and beta_i of (2)
     dict(n_agents=3, grid_size=(6, 5), sensing_radius=1.5, comm_range=2.5, reward="awareness",
          h_Z=7.0),  # the awareness level in place of (8a), (8b)
+    dict(n_agents=3, grid_size=(7, 6), sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.4, 2.5],
+         comm_range=2.5, reward="refresh", h_Z=3.0,  # the level, paid when it is sensed
+         alpha=[[0.05 + 0.02 * (x + 7 * y) for x in range(7)] for y in range(6)]),
+    dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0, reward="refresh",
+         obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
     dict(n_agents=2, grid_size=(5, 4), sensing_radius=1.0, comm_range=2.0,
          alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
     dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles
