@@ -1,12 +1,14 @@
 """What the paper's reward (8) pays each baseline, beside the mean awareness it scores: the
 evidence that (8b) does not rank controllers the way the evaluation does (docs/training.md,
-"What the paper's reward pays for").
+"What the paper's reward pays for"), and what the refresh reward pays them instead.
 
     .venv/bin/python experiments/reward_paid.py [N:SIGMA:R ...]     # default: the three target rows
 
 prints, per configuration and baseline, Table I's mean awareness and each reward term summed
 over an episode (mean over agents and over the 10 evaluation episodes: eval seed 1000,
-collision resolution off, the shield's env as recipe=covrl trains in).
+collision resolution off, the shield's env as recipe=covrl trains in); the last column is
+the refresh reward's term per step with h_Z = 1 (env.reward=refresh, docs/model.md), on the
+scale of the mean awareness.
 """
 
 from __future__ import annotations
@@ -17,16 +19,18 @@ import torch
 
 from covrl.baselines import BASELINES
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import REWARD_TERMS
+from covrl.envs.dynamics import REWARD_TERMS, CoverageParams
 from covrl.metrics import table1_awareness
 
-ROWS = ["2:7:15", "4:5:5", "6:7:5"]
+ROWS = ["2:7:15", "4:5:5", "6:7:5", "3:6:8"]
 
 
 @torch.no_grad()
-def paid(n: int, sigma: float, comm: float, name: str, episodes: int = 10) -> dict[str, float]:
+def paid(n: int, sigma: float, comm: float, name: str, episodes: int = 10,
+         reward: str = "paper") -> dict[str, float]:
     env = CoverageEnv(num_envs=episodes, n_agents=n, sensing_radius=sigma, comm_range=comm,
-                      shield=True, collision_resolution=False, seed=1000, compile=False)
+                      shield=True, collision_resolution=False, seed=1000, compile=False,
+                      reward=reward, h_Z=1.0)
     controller = BASELINES[name](env)
     td = env.reset()
     terms = dict.fromkeys(REWARD_TERMS, 0.0)
@@ -42,14 +46,17 @@ def paid(n: int, sigma: float, comm: float, name: str, episodes: int = 10) -> di
 
 def main(rows: list[str]) -> None:
     terms = [t for t in REWARD_TERMS if t != "awareness"]  # 0 under the paper's reward
-    print("| N σ R | baseline | mean Z | " + " | ".join(terms) + " |")
-    print("|---|---|---|" + "---|" * len(terms))
+    print("| N σ R | baseline | mean Z | " + " | ".join(terms) + " | refresh per step |")
+    print("|---|---|---|" + "---|" * (len(terms) + 1))
     for row in rows:
         n, sigma, comm = row.split(":")
         for name in ("formation", "greedy"):
             out = paid(int(n), float(sigma), float(comm), name)
+            refresh = paid(int(n), float(sigma), float(comm), name, reward="refresh")
+            steps = CoverageParams().max_steps
             print(f"| {n} {sigma} {comm} | {name} | {out['mean_awareness']:.4f} | "
-                  + " | ".join(f"{out[t]:.0f}" for t in terms) + " |")
+                  + " | ".join(f"{out[t]:.0f}" for t in terms)
+                  + f" | {refresh['awareness'] / steps:.4f} |")
 
 
 if __name__ == "__main__":

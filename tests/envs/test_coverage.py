@@ -253,8 +253,8 @@ HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
                      obstacles=[[x == 3 and y < 3 for x in range(6)] for y in range(5)])
 
 
-@pytest.mark.parametrize("options", [{}, HETEROGENEOUS],
-                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles"])
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="refresh")],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "refresh"])
 def test_compiled_step_gives_the_eager_results(options):
     """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""
@@ -264,9 +264,46 @@ def test_compiled_step_gives_the_eager_results(options):
     g = torch.Generator().manual_seed(0)
     for _ in range(20):
         action = torch.randint(0, 5, (3, 3), generator=g)
-        te = step_mdp(eager.step(te.set(("agents", "action"), action)))
-        tc = step_mdp(compiled.step(tc.set(("agents", "action"), action)))
+        te = eager.step(te.set(("agents", "action"), action))
+        tc = compiled.step(tc.set(("agents", "action"), action))
+        torch.testing.assert_close(tc["next", "agents", "reward"], te["next", "agents", "reward"],
+                                   rtol=1e-5, atol=1e-4)
+        te, tc = step_mdp(te), step_mdp(tc)
         assert torch.equal(te["agents", "position"], tc["agents", "position"])
         for key in (("agents", "z"), ("agents", "awareness"), "lambda2"):
             torch.testing.assert_close(tc[key], te[key], rtol=1e-5, atol=1e-6)
         assert torch.equal(te["n_clusters"], tc["n_clusters"])
+
+
+@pytest.mark.parametrize("start, action, first, second", [
+    # apart, holding: each senses its own cell, zeta 0.01 -> 0.005 + 1; lasting(1.005) is
+    # 1 + 1.005 (one step at 1, then 0.5025 / alpha), minus lasting(0.005) = 0.01; times
+    # N / M = 1/3. Next step 1.005 -> 0.5025 + 1: lasting 1 + 1.5025 minus 1.005
+    ([[0, 0], [2, 1]], [4, 4], (2.005 - 0.01) / 3, (2.5025 - 1.005) / 3),
+    # agent 1 steps west onto agent 0's cell: 0.005 + 2 lasts 2 + 1.0025 steps, paid in halves
+    ([[0, 0], [1, 0]], [4, 3], (3.0025 - 0.01) / 2 / 3, None),
+])
+def test_refresh_pays_what_the_sensing_adds_split_between_sensors(start, action, first,
+                                                                 second):
+    env = CoverageEnv(n_agents=2, grid_size=(3, 2), sensing_radius=0.5, comm_range=3.0,
+                      alpha=0.5, reward="refresh", h_Z=1.0, collision_resolution=False,
+                      seed=0)
+    td = env.reset(TensorDict({("agents", "position"): torch.tensor([start])}, batch_size=[1]))
+    td["agents", "action"] = torch.tensor([action])
+    td = env.step(td)
+    paid = td["next", "agents", "info", "awareness"][0, :, 0]
+    torch.testing.assert_close(paid, torch.full((2,), first), rtol=1e-5, atol=1e-6)
+    assert td["next", "agents", "info", "exploration"].abs().sum() == 0
+    if second is not None:
+        paid = env.step(step_mdp(td))["next", "agents", "info", "awareness"][0, :, 0]
+        torch.testing.assert_close(paid, torch.full((2,), second), rtol=1e-5, atol=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(zeta=st.floats(1e-6, 1e3), alpha=st.floats(0.01, 0.99))
+def test_lasting_is_the_sum_of_the_capped_decay(zeta, alpha):
+    from covrl.envs.dynamics import lasting
+    closed = lasting(torch.tensor(zeta, dtype=torch.float64), torch.tensor(alpha,
+                                                                            dtype=torch.float64))
+    assert closed.item() == pytest.approx(ReferenceCoverage.lasting(np.float64(zeta), alpha),
+                                          rel=1e-9)
