@@ -7,7 +7,6 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 from pathlib import Path
@@ -141,25 +140,6 @@ def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, fra
                     conn=f"{metrics['connectivity/fraction_connected']:.2f}")
 
 
-class Preempted(KeyboardInterrupt):
-    """SIGTERM (what schedulers preempt with), raised where Ctrl-C would be."""
-
-
-def _preempt(signum, frame):
-    raise Preempted
-
-
-def _end_process(logger) -> None:
-    """End the process as SIGTERM does, after a preempted run has saved its checkpoint: a
-    multirun whose runs share one process (Hydra's basic launcher, joblib with one job) would
-    otherwise treat the interrupt as that run's failure and start the next run."""
-    flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
-    if flush is not None:
-        flush()
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    os.kill(os.getpid(), signal.SIGTERM)
-
-
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload.
 
@@ -193,7 +173,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                                max(total_frames - frames, frames_per_batch), device)
     buffer = make_buffer(frames_per_batch, cfg.train, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
-    signal.signal(signal.SIGTERM, _preempt)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # schedulers preempt with TERM
     tick = time.perf_counter()
     try:
         for data in collector if frames < total_frames else ():
@@ -209,14 +189,11 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
             if iteration % cfg.train.checkpoint_every == 0:
                 checkpoint.save(iteration, frames)
             tick = time.perf_counter()
-    except KeyboardInterrupt as stop:
+    except KeyboardInterrupt:
         checkpoint.save(iteration, frames)
         bar.close()
         print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
               f"resume with train.resume={checkpoint.path}")
-        if isinstance(stop, Preempted):
-            collector.shutdown()
-            _end_process(logger)
         raise
     finally:
         collector.shutdown()

@@ -228,26 +228,6 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
     assert result["iterations"] == saved["iteration"] + 1
 
 
-def test_sigterm_ends_a_multirun_after_the_checkpoint(tmp_path, tiny_overrides):
-    """A scheduler's TERM stops the whole sweep process, not just its current run: the run
-    has its checkpoint, and the sweep's next run never starts."""
-    sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "covrl.train", "-m", *tiny_overrides(), "train.episodes=4000",
-           "train.seed=0,1", "logger=csv", f"hydra.sweep.dir={sweep}",
-           "hydra.sweep.subdir=${train.seed}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    ckpt = sweep / "0" / "checkpoints" / "last.pt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (ckpt.exists() and load_checkpoint(ckpt)["iteration"]
-                                          >= 2):
-        time.sleep(0.2)
-    os.kill(proc.pid, signal.SIGTERM)
-    assert proc.wait(timeout=60) == -signal.SIGTERM
-    assert load_checkpoint(ckpt)["iteration"] >= 2
-    assert not (sweep / "0" / "results.json").exists()
-    assert not (sweep / "1").exists()
-
-
 def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
     train(tiny_cfg(), tmp_path)
     policy, run_cfg = policy_from_checkpoint(load_checkpoint(tmp_path / "checkpoints/last.pt"))
