@@ -23,6 +23,7 @@ from covrl.envs.dynamics import REWARD_TERMS, CoverageParams
 from covrl.metrics import table1_awareness
 
 ROWS = ["2:7:15", "4:5:5", "6:7:5", "3:6:8"]
+STEPS = CoverageParams().max_steps  # the episode length paid() runs
 
 
 @torch.no_grad()
@@ -53,10 +54,9 @@ def main(rows: list[str]) -> None:
         for name in ("formation", "greedy"):
             out = paid(int(n), float(sigma), float(comm), name)
             refresh = paid(int(n), float(sigma), float(comm), name, reward="refresh")
-            steps = CoverageParams().max_steps
             print(f"| {n} {sigma} {comm} | {name} | {out['mean_awareness']:.4f} | "
                   + " | ".join(f"{out[t]:.0f}" for t in terms)
-                  + f" | {refresh['awareness'] / steps:.4f} |")
+                  + f" | {refresh['awareness'] / STEPS:.4f} |")
 
 
 if __name__ == "__main__":

@@ -441,10 +441,15 @@ def neighbourhood_max(values: torch.Tensor, neighbourhood: torch.Tensor) -> torc
     return out
 
 
+def _strength(betas, device) -> torch.Tensor:
+    """``beta_i`` of (2) shaped ``[N, 1, 1]`` to broadcast over ``[B, N, H, W]`` maps."""
+    return torch.tensor(betas, device=device, dtype=torch.float32).view(-1, 1, 1)
+
+
 def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> torch.Tensor:
     """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l,
     ``[B, N, H, W]``; ``betas``: one strength per agent, ``N`` floats."""
-    strength = torch.tensor(betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
+    strength = _strength(betas, sensed.device)
     gain = torch.where(sensed, strength, 0.0)
     for offset, linked in _links(neighbourhood, sensed.dim() - 2):
         gain = gain + torch.where(linked & sensed.roll(-offset, 1), strength.roll(-offset, 0),
@@ -545,8 +550,7 @@ def refresh_level(awareness, sensed, p: CoverageParams, working, free) -> torch.
     ``free [H, W]`` (0 where blocked), ``working [B, N]`` or None.
     """
     tiny = torch.finfo(awareness.dtype).tiny
-    strength = torch.tensor(p.betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
-    sensing = torch.where(sensed, strength, 0.0)
+    sensing = torch.where(sensed, _strength(p.betas, sensed.device), 0.0)
     record = awareness if working is None else \
         torch.where(working[..., None, None], awareness, tiny)
     alpha = torch.as_tensor(p.decay, device=awareness.device)
