@@ -89,6 +89,7 @@ class TrainConfig:
     lmbda: float = MISSING
     clip_epsilon: float = MISSING
     entropy_coef: float = MISSING
+    entropy_coef_final: float | None = MISSING
     critic_coef: float = MISSING
     epochs: int = MISSING
     minibatch_size: int = MISSING
@@ -257,5 +258,7 @@ def validate(cfg) -> None:
         _require(0 <= t[key] <= 1, f"train.{key}", t[key], "in [0, 1]")
     _require(t.clip_epsilon > 0, "train.clip_epsilon", t.clip_epsilon, "> 0")
     _require(t.entropy_coef >= 0, "train.entropy_coef", t.entropy_coef, ">= 0")
+    _require(t.entropy_coef_final is None or t.entropy_coef_final >= 0,
+             "train.entropy_coef_final", t.entropy_coef_final, "null or >= 0")
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

@@ -93,6 +93,18 @@ def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuf
     )
 
 
+def entropy_coef(train_cfg, iteration: int) -> float:
+    """The entropy bonus of ``iteration`` (0-based): ``entropy_coef`` throughout, or falling
+    linearly from it to ``entropy_coef_final`` at the last iteration, so that the policy the
+    evaluation scores by its most likely move has learned to be near deterministic."""
+    final = train_cfg.entropy_coef_final
+    if final is None:
+        return train_cfg.entropy_coef
+    last = train_cfg.episodes // train_cfg.num_envs - 1
+    progress = min(iteration / last, 1.0) if last > 0 else 1.0
+    return train_cfg.entropy_coef + progress * (final - train_cfg.entropy_coef)
+
+
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
                actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
@@ -180,6 +192,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
             collected = time.perf_counter()
             actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
                 iteration >= cfg.train.warm_start_critic_iterations
+            loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
             losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
             collector.update_policy_weights_()
             iteration += 1

@@ -20,7 +20,7 @@ from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
 from covrl.models import make_actor
-from covrl.train import make_train_env, train
+from covrl.train import entropy_coef, make_train_env, train
 
 
 def test_default_config_is_the_paper_preset(cfg_of):
@@ -68,6 +68,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.gamma=1.5", "train.gamma"), ("model.activation=gelu", "model.activation"),
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
+    ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
@@ -197,6 +198,23 @@ def test_losses_are_finite_in_the_csv_log(tmp_path, tiny_cfg):
         assert all(torch.isfinite(torch.tensor(float(r.split(",")[1]))) for r in rows)
     assert (scalars / "episode_reward" / "agent_0.csv").exists()
     assert (scalars / "connectivity" / "xi.csv").exists()
+
+
+def test_the_entropy_bonus_falls_linearly_to_its_final_value(tiny_cfg):
+    cfg = tiny_cfg("train.episodes=10", "train.num_envs=2", "train.entropy_coef=0.01",
+                   "train.entropy_coef_final=0.0")  # 5 iterations
+    assert [entropy_coef(cfg.train, i) for i in range(5)] == pytest.approx(
+        [0.01, 0.0075, 0.005, 0.0025, 0.0])
+    constant = tiny_cfg("train.entropy_coef=0.02")
+    assert {entropy_coef(constant.train, i) for i in range(5)} == {0.02}
+
+
+def test_an_annealed_entropy_bonus_is_zero_in_the_last_update(tmp_path, tiny_cfg):
+    train(tiny_cfg("logger=csv", "train.episodes=12", "train.entropy_coef=0.5",
+                   "train.entropy_coef_final=0.0"), tmp_path)
+    rows = (tmp_path / "logs" / "train" / "scalars" / "loss" / "loss_entropy.csv").read_text()
+    first, *_, last = (float(row.split(",")[1]) for row in rows.split())
+    assert first < -0.1 and last == 0.0  # -coef * entropy: log(5) ~ 1.6 at the start
 
 
 def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):

@@ -10,6 +10,7 @@ gamma: 0.99
 lmbda: 0.95               # GAE lambda
 clip_epsilon: 0.2
 entropy_coef: 0.01
+entropy_coef_final: null  # null: constant; else entropy_coef falls linearly to this by the last iteration
 critic_coef: 1.0
 epochs: 4                 # PPO epochs per iteration
 minibatch_size: 1000      # frames per minibatch
