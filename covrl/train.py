@@ -7,7 +7,7 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
-import signal
+import contextlib
 import time
 from pathlib import Path
 
@@ -30,6 +30,7 @@ from covrl.config import CONF_DIR, env_kwargs, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import REWARD_TERMS
 from covrl.evaluate import evaluate
+from covrl.interrupt import StopRequest
 from covrl.metrics import connectivity_score
 from covrl.models import make_actor, make_critic, make_loss
 from covrl.runs import run_once, start
@@ -106,10 +107,12 @@ def entropy_coef(train_cfg, iteration: int) -> float:
 
 
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
-               actor_learns: bool = True) -> TensorDictBase:
+               actor_learns: bool = True, stop=False) -> TensorDictBase | None:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
-    ``actor_learns`` only the critic's term is minimised (after a warm start)."""
+    ``actor_learns`` only the critic's term is minimised (after a warm start). Once ``stop``
+    is true (a :class:`~covrl.interrupt.StopRequest`) it stops between two minibatches and
+    returns ``None``."""
     terms = LOSS_TERMS if actor_learns else ("loss_critic",)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
@@ -118,6 +121,8 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     losses = []
     for _ in range(train_cfg.epochs):
         for _ in range(data.numel() // buffer.batch_size):
+            if stop:
+                return None
             loss_vals = loss_module(buffer.sample())
             loss = sum(loss_vals[k] for k in terms)
             loss.backward()
@@ -185,33 +190,38 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                                max(total_frames - frames, frames_per_batch), device)
     buffer = make_buffer(frames_per_batch, cfg.train, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # schedulers preempt with TERM
     tick = time.perf_counter()
-    try:
-        for data in collector if frames < total_frames else ():
-            collected = time.perf_counter()
-            actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
-                iteration >= cfg.train.warm_start_critic_iterations
-            loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
-            losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
-            collector.update_policy_weights_()
-            iteration += 1
-            frames += data.numel()
-            log_iteration(logger, bar, data, losses, frames,
-                          (collected - tick, time.perf_counter() - collected))
-            if iteration % cfg.train.checkpoint_every == 0:
-                checkpoint.save(iteration, frames)
-            tick = time.perf_counter()
-    except KeyboardInterrupt:
-        checkpoint.save(iteration, frames)
-        bar.close()
-        print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
-              f"resume with train.resume={checkpoint.path}")
-        raise
-    finally:
-        collector.shutdown()
+    # a second Ctrl-C or TERM raises at once, wherever it lands
+    with StopRequest() as stop, contextlib.suppress(KeyboardInterrupt):
+        try:
+            for data in collector if frames < total_frames and not stop else ():
+                collected = time.perf_counter()
+                actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
+                    iteration >= cfg.train.warm_start_critic_iterations
+                loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
+                losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns,
+                                    stop)
+                if stop:  # asked during this iteration: it is collected again on resume
+                    break
+                collector.update_policy_weights_()
+                iteration += 1
+                frames += data.numel()
+                log_iteration(logger, bar, data, losses, frames,
+                              (collected - tick, time.perf_counter() - collected))
+                if iteration % cfg.train.checkpoint_every == 0:
+                    checkpoint.save(iteration, frames)
+                tick = time.perf_counter()
+        finally:
+            collector.shutdown()
     checkpoint.save(iteration, frames)
     bar.close()
+    if stop:
+        print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
+              f"resume with train.resume={checkpoint.path}")
+        flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
+        if flush is not None:
+            flush()
+        stop.stop()
 
     result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
     return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -19,6 +20,7 @@ from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
+from covrl.interrupt import StopRequest
 from covrl.models import make_actor
 from covrl.train import entropy_coef, make_train_env, train
 
@@ -231,10 +233,7 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
            "train.checkpoint_every=2", "logger=csv", f"hydra.run.dir={run}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run / "checkpoints" / "last.pt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (ckpt.exists() and load_checkpoint(ckpt)["iteration"]
-                                          >= 4):
-        time.sleep(0.2)
+    _wait_for_checkpoint(ckpt, 4)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     saved = load_checkpoint(ckpt)  # never a torn file
@@ -244,6 +243,60 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
     short = ["train.episodes=" + str(4 * (saved["iteration"] + 1)), "logger=csv"]
     result = train(tiny_cfg(*short), run)  # picks up run/checkpoints/last.pt by itself
     assert result["iterations"] == saved["iteration"] + 1
+
+
+def _wait_for_checkpoint(ckpt, iteration: int, seconds: float = 120) -> None:
+    deadline = time.time() + seconds
+    while time.time() < deadline and not (ckpt.exists() and load_checkpoint(ckpt)["iteration"]
+                                          >= iteration):
+        time.sleep(0.2)
+
+
+def test_a_first_signal_only_asks_and_a_second_interrupts():
+    with StopRequest() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)  # the handler runs in the main thread, between bytecodes
+        assert stop and stop.signum == signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
+
+
+def test_ctrl_c_saves_a_checkpoint_that_resumes(tmp_path, tiny_cfg):
+    ckpt = tmp_path / "checkpoints" / "last.pt"
+    timer = threading.Thread(target=lambda: (_wait_for_checkpoint(ckpt, 2),
+                                             os.kill(os.getpid(), signal.SIGINT)))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny_cfg("train.episodes=4000", "logger=csv"), tmp_path)
+    timer.join()
+    saved = load_checkpoint(ckpt)["iteration"]
+    assert saved >= 2 and not (tmp_path / "results.json").exists()
+    result = train(tiny_cfg(f"train.episodes={4 * (saved + 1)}", "logger=csv"), tmp_path)
+    assert result["iterations"] == saved + 1
+
+
+def test_sigterm_ends_a_multirun_after_the_checkpoint(tmp_path, tiny_overrides):
+    """A scheduler's TERM stops the whole sweep process, not just its current run: the run
+    has its checkpoint, and the sweep's next run never starts. Repeated, because a TERM that
+    raised where it landed hung the process about once in six (inside autograd's backward)."""
+    for attempt in range(3):
+        sweep = tmp_path / str(attempt)
+        cmd = [sys.executable, "-m", "covrl.train", "-m", *tiny_overrides(),
+               "train.episodes=4000", "train.seed=0,1", "logger=csv",
+               f"hydra.sweep.dir={sweep}", "hydra.sweep.subdir=${train.seed}"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        ckpt = sweep / "0" / "checkpoints" / "last.pt"
+        _wait_for_checkpoint(ckpt, 2 + attempt)
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            assert proc.wait(timeout=60) == -signal.SIGTERM
+        finally:
+            proc.kill()
+        assert load_checkpoint(ckpt)["iteration"] >= 2 + attempt
+        assert not (sweep / "0" / "results.json").exists()
+        assert not (sweep / "1").exists()
 
 
 def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):

@@ -1,0 +1,48 @@
+"""Stopping a training run at a safe point on Ctrl-C or SIGTERM (what schedulers preempt with).
+
+The first signal only asks: the loop finishes its current minibatch (or collection), saves its
+checkpoint and then stops. Raising at the signal instead can land inside torch's autograd
+engine, and the process then hangs (seen in about one TERM in six during ``backward``). A second
+signal raises ``KeyboardInterrupt`` at once, as Python does by default.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopRequest:
+    """While active (a context manager), Ctrl-C and SIGTERM set it; it is true once asked."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def _ask(self, signum, frame) -> None:
+        if self:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self) -> StopRequest:
+        self._previous = {s: signal.signal(s, self._ask) for s in SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def stop(self) -> None:
+        """End as the signal asked, once the run is saved. Ctrl-C raises ``KeyboardInterrupt``.
+        SIGTERM ends the process with its default action: a multirun whose runs share one
+        process (Hydra's basic launcher, joblib with one job) would otherwise count the
+        interrupt as one run's failure and start the next run."""
+        if self.signum != signal.SIGTERM:
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
