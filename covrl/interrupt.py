@@ -1,9 +1,10 @@
 """Stopping a training run at a safe point on Ctrl-C or SIGTERM (what schedulers preempt with).
 
-The first signal only asks: the loop finishes its current minibatch (or collection), saves its
-checkpoint and then stops. Raising at the signal instead can land inside torch's autograd
-engine, and the process then hangs (seen in about one TERM in six during ``backward``). A second
-signal raises ``KeyboardInterrupt`` at once, as Python does by default.
+The first signal only asks: the loop finishes its current iteration (collection and PPO
+update), saves its checkpoint and then stops, so the checkpoint holds whole iterations only.
+Raising at the signal instead can land inside torch's autograd engine, and the process then
+hangs (2 of 12 TERMs at random moments, each inside ``backward``). A second signal raises
+``KeyboardInterrupt`` at once, as Python does by default.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ class StopRequest:
         self.signum = signum
 
     def __enter__(self) -> StopRequest:
-        self._previous = {s: signal.signal(s, self._ask) for s in SIGNALS}
+        # getsignal is None for a handler installed outside Python: give back the default
+        self._previous = {s: signal.signal(s, self._ask) or signal.SIG_DFL for s in SIGNALS}
         return self
 
     def __exit__(self, *exc) -> None:

@@ -7,7 +7,6 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
-import contextlib
 import time
 from pathlib import Path
 
@@ -107,12 +106,10 @@ def entropy_coef(train_cfg, iteration: int) -> float:
 
 
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
-               actor_learns: bool = True, stop=False) -> TensorDictBase | None:
+               actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
-    ``actor_learns`` only the critic's term is minimised (after a warm start). Once ``stop``
-    is true (a :class:`~covrl.interrupt.StopRequest`) it stops between two minibatches and
-    returns ``None``."""
+    ``actor_learns`` only the critic's term is minimised (after a warm start)."""
     terms = LOSS_TERMS if actor_learns else ("loss_critic",)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
@@ -121,8 +118,6 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     losses = []
     for _ in range(train_cfg.epochs):
         for _ in range(data.numel() // buffer.batch_size):
-            if stop:
-                return None
             loss_vals = loss_module(buffer.sample())
             loss = sum(loss_vals[k] for k in terms)
             loss.backward()
@@ -191,33 +186,33 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     buffer = make_buffer(frames_per_batch, cfg.train, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     tick = time.perf_counter()
-    # a second Ctrl-C or TERM raises at once, wherever it lands
-    with StopRequest() as stop, contextlib.suppress(KeyboardInterrupt):
+    with StopRequest() as stop:
         try:
-            for data in collector if frames < total_frames and not stop else ():
+            for data in collector if frames < total_frames else ():
                 collected = time.perf_counter()
                 actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
                     iteration >= cfg.train.warm_start_critic_iterations
                 loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
-                losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns,
-                                    stop)
-                if stop:  # asked during this iteration: it is collected again on resume
-                    break
+                losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
                 collector.update_policy_weights_()
-                iteration += 1
-                frames += data.numel()
+                iteration, frames = iteration + 1, frames + data.numel()
                 log_iteration(logger, bar, data, losses, frames,
                               (collected - tick, time.perf_counter() - collected))
                 if iteration % cfg.train.checkpoint_every == 0:
                     checkpoint.save(iteration, frames)
+                if stop:  # asked during this iteration: its update is done, so stop here
+                    break
                 tick = time.perf_counter()
+        except KeyboardInterrupt:  # a second signal, at once: the save may hold part of an update
+            if not stop:
+                raise
         finally:
             collector.shutdown()
     checkpoint.save(iteration, frames)
     bar.close()
     if stop:
         print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
-              f"resume with train.resume={checkpoint.path}")
+              f"resume with train.resume={checkpoint.path}", flush=True)
         flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
         if flush is not None:
             flush()

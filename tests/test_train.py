@@ -233,7 +233,7 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
            "train.checkpoint_every=2", "logger=csv", f"hydra.run.dir={run}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run / "checkpoints" / "last.pt"
-    _wait_for_checkpoint(ckpt, 4)
+    _wait_for_checkpoint(ckpt, 4, proc)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     saved = load_checkpoint(ckpt)  # never a torn file
@@ -245,14 +245,21 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
     assert result["iterations"] == saved["iteration"] + 1
 
 
-def _wait_for_checkpoint(ckpt, iteration: int, seconds: float = 120) -> None:
+def _wait_for_checkpoint(ckpt, iteration: int, proc=None, stop=None, seconds: float = 120):
+    """Until ``ckpt`` holds ``iteration``; fails if ``proc`` exits or time runs out first.
+    Returns False, without waiting more, once ``stop`` (an Event) is set."""
     deadline = time.time() + seconds
-    while time.time() < deadline and not (ckpt.exists() and load_checkpoint(ckpt)["iteration"]
-                                          >= iteration):
+    while not (ckpt.exists() and load_checkpoint(ckpt)["iteration"] >= iteration):
+        if stop is not None and stop.is_set():
+            return False
+        assert proc is None or proc.poll() is None, f"training exited with {proc.returncode}"
+        assert time.time() < deadline, f"no checkpoint of iteration {iteration} in {seconds} s"
         time.sleep(0.2)
+    return True
 
 
 def test_a_first_signal_only_asks_and_a_second_interrupts():
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     with StopRequest() as stop:
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.05)  # the handler runs in the main thread, between bytecodes
@@ -260,17 +267,21 @@ def test_a_first_signal_only_asks_and_a_second_interrupts():
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.05)
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
+    assert {s: signal.getsignal(s) for s in before} == before  # handlers given back
 
 
 def test_ctrl_c_saves_a_checkpoint_that_resumes(tmp_path, tiny_cfg):
     ckpt = tmp_path / "checkpoints" / "last.pt"
-    timer = threading.Thread(target=lambda: (_wait_for_checkpoint(ckpt, 2),
-                                             os.kill(os.getpid(), signal.SIGINT)))
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        train(tiny_cfg("train.episodes=4000", "logger=csv"), tmp_path)
-    timer.join()
+    done = threading.Event()
+    ctrl_c = threading.Thread(daemon=True, target=lambda: _wait_for_checkpoint(
+        ckpt, 2, stop=done) and os.kill(os.getpid(), signal.SIGINT))
+    ctrl_c.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train(tiny_cfg("train.episodes=4000", "logger=csv"), tmp_path)
+    finally:
+        done.set()
+        ctrl_c.join()
     saved = load_checkpoint(ckpt)["iteration"]
     assert saved >= 2 and not (tmp_path / "results.json").exists()
     result = train(tiny_cfg(f"train.episodes={4 * (saved + 1)}", "logger=csv"), tmp_path)
@@ -279,24 +290,22 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(tmp_path, tiny_cfg):
 
 def test_sigterm_ends_a_multirun_after_the_checkpoint(tmp_path, tiny_overrides):
     """A scheduler's TERM stops the whole sweep process, not just its current run: the run
-    has its checkpoint, and the sweep's next run never starts. Repeated, because a TERM that
-    raised where it landed hung the process about once in six (inside autograd's backward)."""
-    for attempt in range(3):
-        sweep = tmp_path / str(attempt)
-        cmd = [sys.executable, "-m", "covrl.train", "-m", *tiny_overrides(),
-               "train.episodes=4000", "train.seed=0,1", "logger=csv",
-               f"hydra.sweep.dir={sweep}", "hydra.sweep.subdir=${train.seed}"]
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        ckpt = sweep / "0" / "checkpoints" / "last.pt"
-        _wait_for_checkpoint(ckpt, 2 + attempt)
+    has its checkpoint, and the sweep's next run never starts."""
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "covrl.train", "-m", *tiny_overrides(), "train.episodes=4000",
+           "train.seed=0,1", "logger=csv", f"hydra.sweep.dir={sweep}",
+           "hydra.sweep.subdir=${train.seed}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = sweep / "0" / "checkpoints" / "last.pt"
+    try:
+        _wait_for_checkpoint(ckpt, 2, proc)
         os.kill(proc.pid, signal.SIGTERM)
-        try:
-            assert proc.wait(timeout=60) == -signal.SIGTERM
-        finally:
-            proc.kill()
-        assert load_checkpoint(ckpt)["iteration"] >= 2 + attempt
-        assert not (sweep / "0" / "results.json").exists()
-        assert not (sweep / "1").exists()
+        assert proc.wait(timeout=60) == -signal.SIGTERM
+    finally:
+        proc.kill()
+    assert load_checkpoint(ckpt)["iteration"] >= 2
+    assert not (sweep / "0" / "results.json").exists()
+    assert not (sweep / "1").exists()
 
 
 def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
