@@ -39,7 +39,7 @@ class StopRequest:
         for s, handler in self._previous.items():
             signal.signal(s, handler)
 
-    def stop(self) -> None:
+    def end(self) -> None:
         """End as the signal asked, once the run is saved. Ctrl-C raises ``KeyboardInterrupt``.
         SIGTERM ends the process with its default action: a multirun whose runs share one
         process (Hydra's basic launcher, joblib with one job) would otherwise count the

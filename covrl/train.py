@@ -216,7 +216,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
         flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
         if flush is not None:
             flush()
-        stop.stop()
+        stop.end()
 
     result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
     return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}
