@@ -23,7 +23,7 @@ from covrl.envs.grid import MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
 REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
-                "awareness")
+                "awareness", "overlap")
 
 
 INITS = ("connected", "uniform")
@@ -69,6 +69,7 @@ class CoverageParams:
     h_B: float = 1.0                           # (8d), penalty magnitude
     h_S: float = 20.0                          # (8e), penalty magnitude
     h_Z: float = 100.0                         # awareness (level or refresh), for (8a), (8b)
+    h_O: float = 0.0                           # overlap of sensing disks (not in the paper)
     reward: str = "paper"                      # how (8a), (8b) are paid: REWARDS
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
@@ -117,7 +118,7 @@ class CoverageParams:
         collision_distance = (self.cell_size if self.collision_distance is None
                               else self.collision_distance)
         _require(collision_distance >= 0, "collision_distance", self.collision_distance, ">= 0")
-        for name in ("h_A", "h_E", "h_T", "h_C", "h_D", "h_B", "h_S", "h_Z"):
+        for name in ("h_A", "h_E", "h_T", "h_C", "h_D", "h_B", "h_S", "h_Z", "h_O"):
             _require(getattr(self, name) >= 0, name, getattr(self, name),
                      ">= 0 (the sign of each term is in eq. 8)")
         derived = dict(grid_size=(int(w), int(h)), width=int(w), height=int(h),
@@ -561,13 +562,28 @@ def refresh_level(awareness, sensed, p: CoverageParams, working, free) -> torch.
     return (share * worth.unsqueeze(1)).flatten(2).sum(-1) * (p.n_agents / p.n_free)
 
 
-def reward_terms(p: CoverageParams, gain, explored, level, connected, out_of_bounds,
+def disk_overlap(position: torch.Tensor, p: CoverageParams,
+                 alive: torch.Tensor | None = None) -> torch.Tensor:
+    """How much agent i's sensing disk overlaps its team-mates', ``[B, N]``:
+    sum over j != i of max(0, 1 - mu ||q_i - q_j|| / (sigma_i + sigma_j)), so 1 for each
+    team-mate on the same cell and 0 once two disks no longer meet. Failed agents count for
+    nobody."""
+    distance = pairwise_sq_dist(position).float().sqrt() * p.cell_size
+    radii = torch.tensor(p.sensing_radii, device=position.device)
+    share = (1.0 - distance / (radii.unsqueeze(-1) + radii)).clamp_min(0.0)
+    pairs = off_diagonal(p.n_agents, position.device)
+    pairs = pairs if alive is None else pairs & pair_alive(alive)
+    return (share * pairs).sum(-1)
+
+
+def reward_terms(p: CoverageParams, gain, explored, level, overlap, connected, out_of_bounds,
                  collided, alive) -> dict[str, torch.Tensor]:
-    """Eqs. (8a)-(8e), each ``[B, N]``, and ``awareness``; (8f) is their sum. ``gain [B, N]``:
-    the change of the summed Z that (8a) weighs; ``explored [B, N]``: the number of cells
-    (8b) pays for; ``level [B, N]``: the own map's mean Z that ``awareness`` weighs (what
-    Table I's mean awareness averages over the steps). Each is 0 where its reward does not
-    pay it (``reward="awareness"``: ``gain`` and ``explored``; the others: ``level``). A
+    """Eqs. (8a)-(8e), each ``[B, N]``, ``awareness`` and ``overlap``; (8f) is their sum.
+    ``gain [B, N]``: the change of the summed Z that (8a) weighs; ``explored [B, N]``: the
+    number of cells (8b) pays for; ``level [B, N]``: the own map's mean Z that ``awareness``
+    weighs (what Table I's mean awareness averages over the steps); ``overlap [B, N]``:
+    :func:`disk_overlap`, weighed by ``h_O`` (0 in the paper). Each is 0 where its reward does
+    not pay it (``reward="awareness"``: ``gain`` and ``explored``; the others: ``level``). A
     failed agent (``alive [B, N]`` False) gets 0."""
     connectivity = torch.where(connected, p.h_C, -p.h_D).unsqueeze(-1)
     terms = {
@@ -577,6 +593,7 @@ def reward_terms(p: CoverageParams, gain, explored, level, connected, out_of_bou
         "boundary": -p.h_B * out_of_bounds.float(),
         "collision": -p.h_S * collided.float(),
         "awareness": p.h_Z * level,
+        "overlap": -p.h_O * overlap,
     }
     return terms if alive is None else {k: torch.where(alive, v, 0.0) for k, v in terms.items()}
 
@@ -698,8 +715,9 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
             gain = z_sum - state.z_sum
             explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
         explored, level = explore.flatten(2).sum(-1, dtype=torch.float32), zeros
-    terms = reward_terms(p, gain, explored, level, g.connected, out_of_bounds, collided,
-                         working)
+    overlap = disk_overlap(position, p, working) if p.h_O else zeros
+    terms = reward_terms(p, gain, explored, level, overlap, g.connected, out_of_bounds,
+                         collided, working)
     out.update(reward=sum(terms.values()), collided=collided, **terms)
     return new._replace(z_sum=z_sum), out
 

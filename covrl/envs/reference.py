@@ -107,7 +107,7 @@ class ReferenceCoverage:
             z_old = self.normalise(old_zeta)
             out = {k_: np.zeros(n) for k_ in
                    ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
-                    "awareness")}
+                    "awareness", "overlap")}
             if p.reward == "refresh":  # each agent's part of what the team's sensing restores
                 alpha = np.asarray(p.alpha)
                 sensing = np.array([p.betas[j] * sensed[j] for j in range(n)])
@@ -138,6 +138,10 @@ class ReferenceCoverage:
                 out["connectivity"][i] = p.h_C if clusters == 1 else -p.h_D
                 out["boundary"][i] = -p.h_B * oob[i]
                 out["collision"][i] = -p.h_S * collided[i]
+                radii = p.sensing_radii
+                out["overlap"][i] = -p.h_O * sum(
+                    max(0.0, 1 - p.cell_size * d2(pos[i], pos[j]) ** 0.5 / (radii[i] + radii[j]))
+                    for j in range(n) if j != i)
             out["reward"] = sum(out[t] for t in list(out))
             out.update(lambda2=lambda2, connected=clusters == 1, n_clusters=clusters,
                        collided=collided, truncated=k >= p.max_steps)

@@ -33,7 +33,7 @@ def test_keys_shapes_and_dtypes():
     info = nxt["agents", "info"]
     assert sorted(info.keys()) == sorted(
         ["awareness_gain", "exploration", "connectivity", "boundary", "collision",
-         "awareness"])
+         "awareness", "overlap"])
     total = sum(info[k] for k in info.keys())
     assert torch.allclose(total, nxt["agents", "reward"])
     for key, dtype in (("lambda2", torch.float32), ("connected", torch.bool),
@@ -66,6 +66,8 @@ CONFIGS = [
          alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
     dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles
          obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
+    dict(n_agents=4, grid_size=(8, 7), sensing_radius=[1.0, 2.5, 1.5, 2.0], comm_range=3.0,
+         reward="awareness", h_O=3.0),  # the overlap of sensing disks, sigma_i per agent
 ]
 
 
@@ -253,8 +255,9 @@ HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
                      obstacles=[[x == 3 and y < 3 for x in range(6)] for y in range(5)])
 
 
-@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="refresh")],
-                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "refresh"])
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="refresh"),
+                                     dict(HETEROGENEOUS, h_O=2.0)],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "refresh", "overlap"])
 def test_compiled_step_gives_the_eager_results(options):
     """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""

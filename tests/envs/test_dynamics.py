@@ -280,6 +280,24 @@ def test_connected_collision_step_eq8c_8e():
     assert torch.equal(s1.awareness[0, 0], s1.awareness[0, 1])
 
 
+def test_overlap_term_grows_as_the_disks_overlap():
+    # sigma = 1.5 cells (cell 1 m), h_O = 4: agents 0 and 1 one cell apart overlap by
+    # 1 - 1/3, agents 1 and 2 sqrt(8) apart by 1 - sqrt(8)/3, agents 0 and 2 (sqrt(13) > 3)
+    # not at all
+    p = params(n_agents=3, sensing_radius=1.5, h_O=4.0, collision_resolution=False)
+    state = dyn.initial_state(pos((0, 0), (1, 0), (3, 2)), p)
+    _, out = dyn.step(state, torch.tensor([[HOLD, HOLD, HOLD]]), p)
+    a, b = 1 - 1 / 3, 1 - 8 ** 0.5 / 3
+    assert out["overlap"][0].tolist() == pytest.approx([-4 * a, -4 * (a + b), -4 * b])
+    assert out["reward"][0].tolist() == pytest.approx(
+        sum(out[k] for k in dyn.REWARD_TERMS)[0].tolist())
+    # one failed agent counts for nobody; h_O = 0 (the paper) pays nothing
+    assert dyn.disk_overlap(pos((0, 0), (1, 0), (3, 2)), p,
+                            torch.tensor([[True, False, True]]))[0].tolist() == [0.0, 0.0, 0.0]
+    _, paper = dyn.step(state, torch.tensor([[HOLD, HOLD, HOLD]]), params(n_agents=3))
+    assert paper["overlap"].eq(0).all()
+
+
 def test_exploration_needs_staleness_h_T():
     p = params(n_agents=1, h_T=2)
     state = dyn.initial_state(pos((0, 0)), p)
