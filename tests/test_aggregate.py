@@ -82,7 +82,8 @@ def test_a_row_below_the_paper_gets_a_measured_note(tmp_path):
                                                     "revisit_interval": [10.0, 10.0]})
     paper = {A: {"mean_awareness": "0.8", "connectivity_score": "95"},
              B: {"mean_awareness": "0.5", "connectivity_score": "95"}}  # B beats the paper
-    notes = aggregate.shortfall_notes(g, paper)
+    assert aggregate.shortfall_notes(g, paper, "+covrl") == []  # no recipe=covrl run
+    notes = aggregate.shortfall_notes(g, paper, "")
     assert len(notes) == 1 and notes[0].startswith("- **N = 2, σ = 5 m, R = 5 m**: MAPPO 0.500")
     assert "50% of the cells are above Z = 0.9 (greedy: 70%)" in notes[0]
     assert "waits 30 steps for its next visit (greedy: 10)" in notes[0]
