@@ -204,7 +204,8 @@ def register() -> None:
     cs.store(name="baseline_run_schema", node=BaselineRunConfig)
     for name, node in (("random", RandomBaselineConfig), ("lawnmower", LawnmowerBaselineConfig),
                        ("greedy", GreedyBaselineConfig),
-                       ("formation", FormationBaselineConfig)):
+                       ("formation", FormationBaselineConfig),
+                       ("formation_local", FormationBaselineConfig)):
         cs.store(group="baseline", name=f"{name}_schema", node=node)
     for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
                         ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):

@@ -6,9 +6,10 @@ evidence that (8b) does not rank controllers the way the evaluation does (docs/t
 
 prints, per configuration and baseline, Table I's mean awareness and each reward term summed
 over an episode (mean over agents and over the 10 evaluation episodes: eval seed 1000,
-collision resolution off, the shield's env as recipe=covrl trains in); the last column is
-the refresh reward's term per step with h_Z = 1 (env.reward=refresh, docs/model.md), on the
-scale of the mean awareness.
+collision resolution off, the shield's env as recipe=covrl trains in); the last two columns
+are the refresh reward's term per step with h_Z = 1 (env.reward=refresh, docs/model.md), on
+the scale of the mean awareness, and the overlap of sensing disks per agent and step
+(dynamics.disk_overlap, what env.h_O weighs).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def paid(n: int, sigma: float, comm: float, name: str, episodes: int = 10,
          reward: str = "paper") -> dict[str, float]:
     env = CoverageEnv(num_envs=episodes, n_agents=n, sensing_radius=sigma, comm_range=comm,
                       shield=True, collision_resolution=False, seed=1000, compile=False,
-                      reward=reward, h_Z=1.0)
+                      reward=reward, h_Z=1.0, h_O=1.0)
     controller = BASELINES[name](env)
     td = env.reset()
     terms = dict.fromkeys(REWARD_TERMS, 0.0)
@@ -46,9 +47,10 @@ def paid(n: int, sigma: float, comm: float, name: str, episodes: int = 10,
 
 
 def main(rows: list[str]) -> None:
-    terms = [t for t in REWARD_TERMS if t != "awareness"]  # 0 under the paper's reward
-    print("| N σ R | baseline | mean Z | " + " | ".join(terms) + " | refresh per step |")
-    print("|---|---|---|" + "---|" * (len(terms) + 1))
+    terms = [t for t in REWARD_TERMS if t not in ("awareness", "overlap")]  # not in eq. (8)
+    print("| N σ R | baseline | mean Z | " + " | ".join(terms)
+          + " | refresh per step | overlap per step |")
+    print("|---|---|---|" + "---|" * (len(terms) + 2))
     for row in rows:
         n, sigma, comm = row.split(":")
         for name in ("formation", "greedy"):
@@ -56,7 +58,7 @@ def main(rows: list[str]) -> None:
             refresh = paid(int(n), float(sigma), float(comm), name, reward="refresh")
             print(f"| {n} {sigma} {comm} | {name} | {out['mean_awareness']:.4f} | "
                   + " | ".join(f"{out[t]:.0f}" for t in terms)
-                  + f" | {refresh['awareness'] / STEPS:.4f} |")
+                  + f" | {refresh['awareness'] / STEPS:.4f} | {-out['overlap'] / STEPS:.3f} |")
 
 
 if __name__ == "__main__":

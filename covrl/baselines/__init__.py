@@ -5,7 +5,7 @@ that reads the env's tensordict and writes ``("agents", "action") [B, N]``, ever
 batch at once.
 """
 
-from covrl.baselines.formation import FormationBaseline
+from covrl.baselines.formation import FormationBaseline, LocalFormationBaseline
 from covrl.baselines.greedy import GreedyBaseline
 from covrl.baselines.lawnmower import LawnmowerBaseline
 from covrl.baselines.random import RandomBaseline
@@ -15,7 +15,8 @@ BASELINES = {
     "lawnmower": LawnmowerBaseline,
     "greedy": GreedyBaseline,
     "formation": FormationBaseline,
+    "formation_local": LocalFormationBaseline,
 }
 
 __all__ = ["BASELINES", "FormationBaseline", "GreedyBaseline", "LawnmowerBaseline",
-           "RandomBaseline"]
+           "LocalFormationBaseline", "RandomBaseline"]

@@ -20,8 +20,16 @@ Followers step toward their slots, along the axis with the larger gap first. Eve
 its move only where the shield's mask allows it, else the other axis toward its goal, else
 holds (the leader waits for its row). So with collision resolution off (the evaluation
 setting) a connected team stays connected by the shield's guarantee. Like the greedy
-baseline, it reads every agent's position. Where agents fail (``("agents", "alive")``), the
-first working agent leads and the others take the slots in their order among the working.
+baseline, it reads every agent's position (the leader's, to place each follower). Where agents
+fail (``("agents", "alive")``), the first working agent leads and the others take the slots in
+their order among the working.
+
+``LocalFormationBaseline`` (``formation_local``) is the same sweep made decentralised: a
+follower places its slot from a linked team-mate instead of the leader, ``(rank_i - rank_j) s``
+cells east of team-mate j, taking the linked team-mate of the nearest lower rank (agent i - 1
+in a row in formation), else that of the nearest higher rank, else holding. So an agent reads
+its own position and its linked neighbours', as the shield's mask does, and the row is kept
+one hop a step, with the lag that costs.
 """
 
 from __future__ import annotations
@@ -34,6 +42,8 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
+from covrl.envs.dynamics import pair_alive
+from covrl.envs.grid import off_diagonal, pairwise_sq_dist
 from covrl.envs.shield import action_mask
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
@@ -86,6 +96,13 @@ class FormationBaseline(TensorDictModuleBase):
         move = torch.where(y > self.y_top, SOUTH, move)
         return torch.where(y < self.y_bot - 1, NORTH, move)
 
+    def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
+                alive: torch.Tensor) -> torch.Tensor:
+        """Each agent's slot ``[B, N, 2]``: ``rank * spacing`` cells east of the leader's
+        cell ``leader [B, 2]``."""
+        slot = self.spacing * rank.clamp_min(0)
+        return leader.unsqueeze(1) + torch.stack((slot, torch.zeros_like(slot)), -1)
+
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
         b, n, _ = position.shape
@@ -93,9 +110,7 @@ class FormationBaseline(TensorDictModuleBase):
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
         lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
         leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]
-        slot = self.spacing * rank.clamp_min(0)
-        target = leader.unsqueeze(1) + torch.stack((slot, torch.zeros_like(slot)), -1)
-        gap = target - position
+        gap = self.targets(position, rank, leader, alive) - position
         along_x = torch.where(gap[..., 0] > 0, EAST, WEST)
         along_y = torch.where(gap[..., 1] > 0, NORTH, SOUTH)
         x_first = gap[..., 0].abs() >= gap[..., 1].abs()
@@ -112,3 +127,20 @@ class FormationBaseline(TensorDictModuleBase):
         ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
         action = torch.where(ok_first, first, torch.where(ok_second, second, HOLD))
         return td.set(("agents", "action"), action)
+
+
+class LocalFormationBaseline(FormationBaseline):
+    """The formation sweep from linked team-mates only (the module's docstring)."""
+
+    def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
+                alive: torch.Tensor) -> torch.Tensor:
+        n = position.shape[1]
+        linked = (pairwise_sq_dist(position) <= self.comm_d2) & pair_alive(alive) \
+            & off_diagonal(n, position.device)  # [B, i, j]
+        behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
+        preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
+        j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]
+        mate = position.gather(1, j.expand(*j.shape[:2], 2))
+        slot = self.spacing * behind.gather(-1, j)
+        target = mate + torch.cat((slot, torch.zeros_like(slot)), -1)
+        return torch.where(linked.any(-1, keepdim=True), target, position)

@@ -4,7 +4,7 @@ import pytest
 import torch
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import FormationBaseline
+from covrl.baselines import FormationBaseline, LocalFormationBaseline
 from covrl.baselines.formation import EAST, NORTH, SOUTH, WEST
 from covrl.envs import CoverageEnv
 
@@ -39,17 +39,41 @@ def test_the_leader_tour_is_closed_and_visits_every_lane():
 
 @pytest.mark.parametrize("n_agents, sigma, comm_range", [(2, 7.0, 15.0), (4, 5.0, 5.0),
                                                          (6, 7.0, 5.0), (8, 2.0, 3.0)])
-def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, comm_range):
+@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline])
+def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, comm_range,
+                                                            baseline):
     env = CoverageEnv(num_envs=16, n_agents=n_agents, sensing_radius=sigma,
                       comm_range=comm_range, collision_resolution=False, seed=1)
-    policy = FormationBaseline(env)
+    policy = baseline(env)
     td = env.reset()
     for _ in range(300):
         td = env.step(policy(td))
         assert td["next", "connected"].all()
         td = step_mdp(td)
+    # the row: each agent about `spacing` cells east of the one before it (the local
+    # followers lag a step a hop behind a turning leader, so measured link by link)
     position = td["agents", "position"]
-    offset = position - position[:, :1]
-    slot = policy.spacing * torch.arange(n_agents)
-    off_slot = (offset[..., 1].abs() + (offset[..., 0] - slot).abs()).float()
+    offset = position[:, 1:] - position[:, :-1]
+    off_slot = (offset[..., 1].abs() + (offset[..., 0] - policy.spacing).abs()).float()
     assert (off_slot <= 2).float().mean() > 0.9
+
+
+def test_local_followers_place_their_slots_from_linked_team_mates_only():
+    # R = 5 m: spacing min(2 sigma, 5 - 2) = 3 cells, links up to 5 cells
+    env = CoverageEnv(n_agents=3, sensing_radius=5.0, comm_range=5.0)
+    local, leader = LocalFormationBaseline(env), FormationBaseline(env)
+    rank, alive = torch.arange(3).expand(1, 3), torch.ones(1, 3, dtype=torch.bool)
+
+    def slots(policy, *cells):
+        position = torch.tensor([cells])
+        return policy.targets(position, rank, position[:, 0], alive)[0].tolist()
+
+    # a row in formation: each follower's predecessor is linked, so both place it alike
+    row = ((2, 5), (5, 5), (8, 5))
+    assert slots(local, *row)[1:] == slots(leader, *row)[1:] == [[5, 5], [8, 5]]
+    # agent 1 is linked only to agent 2 (0 is 8 cells off): 3 cells west of it; agent 2 is
+    # linked to 0 and 1 and places itself from 1, the nearest lower rank
+    assert slots(local, (0, 0), (8, 0), (4, 0))[1:] == [[1, 0], [11, 0]]
+    assert slots(leader, (0, 0), (8, 0), (4, 0))[1:] == [[3, 0], [6, 0]]
+    # agent 2 has no linked team-mate: it stays where it is
+    assert slots(local, (0, 0), (3, 0), (20, 20))[2] == [20, 20]
