@@ -11,7 +11,8 @@ concatenated (``observation``, the paper's, or the learning views of
 the actor samples only allowed moves (``MaskedCategorical``). With ``model.prior`` set to a
 baseline, the actor is a residual policy: its logits are the network's plus
 ``model.prior_logit`` on the move that baseline would take, so it starts as the baseline and
-PPO learns where to leave it (it then reads what the baseline reads, every agent's position).
+PPO learns where to leave it (it then reads what the baseline reads: every agent's position,
+or for ``formation_local`` only its linked neighbours').
 """
 
 from __future__ import annotations
