@@ -67,7 +67,7 @@ CONFIGS = [
     dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles
          obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
     dict(n_agents=4, grid_size=(8, 7), sensing_radius=[1.0, 2.5, 1.5, 2.0], comm_range=3.0,
-         reward="awareness", h_O=3.0),  # the overlap of sensing disks, sigma_i per agent
+         cell_size=0.5, reward="awareness", h_O=3.0),  # disks' overlap, sigma_i, mu = 0.5 m
 ]
 
 
