@@ -42,8 +42,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
-from covrl.envs.dynamics import pair_alive
-from covrl.envs.grid import off_diagonal, pairwise_sq_dist
+from covrl.envs.dynamics import comm_graph
 from covrl.envs.shield import action_mask
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
@@ -135,8 +134,7 @@ class LocalFormationBaseline(FormationBaseline):
     def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
                 alive: torch.Tensor) -> torch.Tensor:
         n = position.shape[1]
-        linked = (pairwise_sq_dist(position) <= self.comm_d2) & pair_alive(alive) \
-            & off_diagonal(n, position.device)  # [B, i, j]
+        linked = comm_graph(position, self.comm_d2, alive)  # [B, i, j]
         behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
         preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
         j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]
