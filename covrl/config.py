@@ -91,6 +91,7 @@ class TrainConfig:
     entropy_coef: float = MISSING
     entropy_coef_final: float | None = MISSING
     critic_coef: float = MISSING
+    prior_coef: float = MISSING
     epochs: int = MISSING
     minibatch_size: int = MISSING
     max_grad_norm: float = MISSING
@@ -261,5 +262,8 @@ def validate(cfg) -> None:
     _require(t.entropy_coef >= 0, "train.entropy_coef", t.entropy_coef, ">= 0")
     _require(t.entropy_coef_final is None or t.entropy_coef_final >= 0,
              "train.entropy_coef_final", t.entropy_coef_final, "null or >= 0")
+    _require(t.prior_coef >= 0, "train.prior_coef", t.prior_coef, ">= 0")
+    _require(t.prior_coef == 0 or cfg.model.prior is not None, "train.prior_coef",
+             t.prior_coef, "0 without model.prior (it pulls the actor toward the prior's move)")
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

@@ -31,6 +31,7 @@ ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
 MASK = ("agents", "action_mask")
 ALIVE = ("agents", "alive")
+PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
 
 
 class ConvEncoder(nn.Module):
@@ -172,7 +173,8 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
 
 class ResidualLogits(TensorDictModuleBase):
     """The network's logits plus ``bonus`` on the move ``prior`` (a baseline) takes:
-    ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018)."""
+    ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018).
+    The prior's move is written to ``("agents", "prior_action")``, so rollouts keep it."""
 
     def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float):
         super().__init__()
@@ -186,6 +188,7 @@ class ResidualLogits(TensorDictModuleBase):
         self.logits(td)
         key = self.out_keys[0]
         logits = td.get(key)
+        td.set(PRIOR_ACTION, move)
         return td.set(key, logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1]))
 
 
@@ -223,6 +226,21 @@ def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
     return ValueOperator(module=_network(env, model_cfg, 1, algo_cfg.centralised_critic,
                                          device),
                          in_keys=in_keys, out_keys=[("agents", "state_value")])
+
+
+def prior_cross_entropy(loss_module, batch: TensorDictBase) -> torch.Tensor:
+    """The mean of ``-log pi(prior's move)`` over the agent-steps where the shield allows that
+    move, under the actor's current parameters: what ``train.prior_coef`` weighs, a pull of a
+    residual actor toward its prior (a behaviour-cloning term beside PPO's)."""
+    actor = loss_module.actor_network
+    with loss_module.actor_network_params.to_module(actor):
+        dist = actor.get_dist(batch.clone(False))
+    move = batch.get(PRIOR_ACTION)
+    log_prob = dist.log_prob(move)
+    if MASK not in batch.keys(True):
+        return -log_prob.mean()
+    allowed = batch.get(MASK).gather(-1, move.unsqueeze(-1)).squeeze(-1)
+    return -log_prob.where(allowed, 0.0).sum() / allowed.sum().clamp(min=1)
 
 
 def make_loss(actor, critic, env, algo_cfg, train_cfg, device):

@@ -31,7 +31,7 @@ from covrl.envs.dynamics import REWARD_TERMS
 from covrl.evaluate import evaluate
 from covrl.interrupt import StopRequest
 from covrl.metrics import connectivity_score
-from covrl.models import make_actor, make_critic, make_loss
+from covrl.models import make_actor, make_critic, make_loss, prior_cross_entropy
 from covrl.runs import run_once, start
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
@@ -109,8 +109,11 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
                actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
-    ``actor_learns`` only the critic's term is minimised (after a warm start)."""
-    terms = LOSS_TERMS if actor_learns else ("loss_critic",)
+    ``actor_learns`` only the critic's term is minimised (after a warm start). With
+    ``train.prior_coef`` the actor's terms include the pull toward the prior's move."""
+    pull = train_cfg.prior_coef > 0
+    terms = (*LOSS_TERMS, *(("loss_prior",) if pull else ())) if actor_learns else \
+        ("loss_critic",)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
                                     target_params=loss_module.target_critic_network_params)
@@ -118,7 +121,11 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     losses = []
     for _ in range(train_cfg.epochs):
         for _ in range(data.numel() // buffer.batch_size):
-            loss_vals = loss_module(buffer.sample())
+            batch = buffer.sample()
+            loss_vals = loss_module(batch)
+            if pull:
+                loss_vals["loss_prior"] = train_cfg.prior_coef * prior_cross_entropy(
+                    loss_module, batch)
             loss = sum(loss_vals[k] for k in terms)
             loss.backward()
             grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),

@@ -12,6 +12,7 @@ clip_epsilon: 0.2
 entropy_coef: 0.01
 entropy_coef_final: null  # null: constant; else entropy_coef falls linearly to this by the last iteration
 critic_coef: 1.0
+prior_coef: 0.0           # with model.prior: weight of -log pi(prior's move) in the actor's loss
 epochs: 4                 # PPO epochs per iteration
 minibatch_size: 1000      # frames per minibatch
 max_grad_norm: 1.0
