@@ -111,8 +111,8 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     mean of each loss term (and the gradient norm) over the minibatches. Without
     ``actor_learns`` only the critic's term is minimised (after a warm start). With
     ``train.prior_coef`` the actor's terms include the pull toward the prior's move."""
-    pull = train_cfg.prior_coef > 0
-    terms = (*LOSS_TERMS, *(("loss_prior",) if pull else ())) if actor_learns else \
+    pull = actor_learns and train_cfg.prior_coef > 0
+    terms = (*LOSS_TERMS, "loss_prior") if pull else LOSS_TERMS if actor_learns else \
         ("loss_critic",)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,

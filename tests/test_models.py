@@ -5,7 +5,15 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.envs import CoverageEnv
-from covrl.models import AgentMLP, ResidualLogits, make_actor, make_critic
+from covrl.models import (
+    PRIOR_ACTION,
+    AgentMLP,
+    ResidualLogits,
+    make_actor,
+    make_critic,
+    make_loss,
+    prior_cross_entropy,
+)
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
              coarse_size=4)
@@ -178,3 +186,38 @@ def test_a_bad_prior_is_refused(cfg_of, override, match):
     model = cfg_of("recipe=covrl", "model.prior=formation", override).model
     with pytest.raises(ValueError, match=match):
         make_actor(CoverageEnv(n_agents=2, shield=True), model, "cpu")
+
+
+def test_the_pull_toward_the_prior_is_its_moves_cross_entropy_and_raises_its_probability(
+        cfg_of):
+    """train.prior_coef's term: -log pi(prior's move) by hand (a softmax over the allowed
+    moves), averaged over the agent-steps where the shield allows that move; descending it
+    alone makes the prior's move more likely."""
+    cfg = cfg_of("recipe=residual", "model.prior=formation_local", "algo=mappo")
+    env = CoverageEnv(num_envs=4, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, seed=0, compile=False)
+    torch.manual_seed(0)
+    actor = make_actor(env, cfg.model, "cpu")
+    loss = make_loss(actor, make_critic(env, cfg.model, cfg.algo, "cpu"), env, cfg.algo,
+                     cfg.train, "cpu")
+    with torch.no_grad():
+        batch = env.rollout(6, actor).reshape(-1)
+    mask, move = batch["agents", "action_mask"], batch[PRIOR_ACTION]
+    allowed = mask.gather(-1, move.unsqueeze(-1)).squeeze(-1)
+    assert allowed.any() and move.shape == batch["agents", "action"].shape
+    residual = next(m for m in actor.modules() if isinstance(m, ResidualLogits))
+
+    def by_hand():
+        with torch.no_grad():
+            logits = residual(batch.clone())["agents", "logits"]
+        log_p = logits.masked_fill(~mask, float("-inf")).log_softmax(-1)
+        return -log_p.gather(-1, move.unsqueeze(-1)).squeeze(-1)[allowed].mean()
+
+    before = by_hand()
+    torch.testing.assert_close(prior_cross_entropy(loss, batch).detach(), before)
+    optim = torch.optim.SGD(loss.actor_network_params.values(True, True), lr=0.1)
+    for _ in range(5):
+        prior_cross_entropy(loss, batch).backward()
+        optim.step()
+        optim.zero_grad()
+    assert by_hand() < before

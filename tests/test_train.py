@@ -71,10 +71,12 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
     ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
+    ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
+    ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
-        validate(cfg_of(override))
+        validate(cfg_of(*override.split()))
 
 
 def test_library_defaults_are_the_paper_yaml(cfg_of):
