@@ -77,6 +77,7 @@ class ModelConfig:
     agent_index: int = MISSING
     prior: str | None = MISSING
     prior_logit: float = MISSING
+    no_reversal: bool = MISSING
 
 
 @dataclass
@@ -265,5 +266,7 @@ def validate(cfg) -> None:
     _require(t.prior_coef >= 0, "train.prior_coef", t.prior_coef, ">= 0")
     _require(t.prior_coef == 0 or cfg.model.prior is not None, "train.prior_coef",
              t.prior_coef, "0 without model.prior (it pulls the actor toward the prior's move)")
+    _require(not cfg.model.no_reversal or cfg.model.prior is not None, "model.no_reversal",
+             cfg.model.no_reversal, "false without model.prior (the rule defers to the prior)")
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

@@ -26,12 +26,16 @@ from torchrl.modules import MaskedCategorical, PopArtValueNorm, ProbabilisticAct
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from covrl.baselines import BASELINES
+from covrl.envs.dynamics import HOLD
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
 MASK = ("agents", "action_mask")
 ALIVE = ("agents", "alive")
 PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
+LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move
+BACK = (1, 0, 3, 2, 4)  # eq. (6): the move that undoes north, south, east, west, hold
+BAR = 1e4  # taken off a barred move's logit: never its argmax, sampled with p < e^-1000
 
 
 class ConvEncoder(nn.Module):
@@ -174,13 +178,21 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
 class ResidualLogits(TensorDictModuleBase):
     """The network's logits plus ``bonus`` on the move ``prior`` (a baseline) takes:
     ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018).
-    The prior's move is written to ``("agents", "prior_action")``, so rollouts keep it."""
+    The prior's move is written to ``("agents", "prior_action")``, so rollouts keep it.
 
-    def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float):
+    With ``no_reversal`` an agent may not undo its previous move (``("agents", "last_move")``,
+    its own) unless the prior's move undoes it too: that move's logit loses ``BAR``. A
+    deterministic residual can otherwise fall into a two-step cycle, leaving the prior where
+    the prior would go on and returning where it agrees with it."""
+
+    def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float,
+                 no_reversal: bool = False):
         super().__init__()
-        self.logits, self.prior, self.bonus = logits, prior, bonus
-        self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys]))
+        self.logits, self.prior, self.bonus, self.no_reversal = logits, prior, bonus, no_reversal
+        self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys,
+                                           *([LAST_MOVE] if no_reversal else [])]))
         self.out_keys = list(logits.out_keys)
+        self.register_buffer("back", torch.tensor(BACK), persistent=False)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         # a copy of what it reads (the failed agents too), so its move is no action of td
@@ -189,7 +201,13 @@ class ResidualLogits(TensorDictModuleBase):
         key = self.out_keys[0]
         logits = td.get(key)
         td.set(PRIOR_ACTION, move)
-        return td.set(key, logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1]))
+        logits = logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1])
+        if self.no_reversal:
+            back = self.back[td.get(LAST_MOVE)]
+            barred = (back != move) & (back != HOLD)
+            logits = logits - BAR * (nn.functional.one_hot(back, logits.shape[-1]) *
+                                     barred.unsqueeze(-1))
+        return td.set(key, logits)
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:
@@ -207,8 +225,12 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
         if not model_cfg.prior_logit > 0:
             raise ValueError(f"model.prior_logit={model_cfg.prior_logit!r} is not allowed: "
                              f"model.prior_logit must be > 0")
+        no_reversal = model_cfg.get("no_reversal", False)  # runs saved before it have none
+        if no_reversal and LAST_MOVE not in env.observation_spec.keys(True):
+            raise ValueError("model.no_reversal=true is not allowed without env.last_move=true "
+                             "(the rule reads each agent's previous move)")
         logits = ResidualLogits(logits, BASELINES[model_cfg.prior](env),
-                                model_cfg.prior_logit)
+                                model_cfg.prior_logit, no_reversal)
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,

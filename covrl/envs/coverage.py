@@ -11,7 +11,8 @@ from covrl.envs import compiled, dynamics
 from covrl.envs.dynamics import REWARD_TERMS, CoverageParams, CoverageState
 from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 
-OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view")  # per agent, when asked for
+# per agent, when asked for
+OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view", "last_move")
 
 
 def working_agents(td: TensorDictBase) -> torch.Tensor:
@@ -56,7 +57,9 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     ``("agents", "failure_step") [B, N]`` int (the step at which each agent fails, -1 never;
     else drawn from ``failure_prob``, by default never). Options add
     ``("agents", "action_mask") [B, N, 5]`` (``shield=True``), ``("agents", "local_view")``
-    (``view_radius > 0``) and ``("agents", "coarse_view")`` (``coarse_size > 0``).
+    (``view_radius > 0``), ``("agents", "coarse_view")`` (``coarse_size > 0``) and
+    ``("agents", "last_move") [B, N]`` (``last_move=True``: the move each agent was given on
+    the previous step, hold after a reset; the step's input handed back, not simulator state).
     """
 
     batch_locked = True
@@ -68,6 +71,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self._step_fn = dynamics.step
         self.state: CoverageState | None = None
+        self._last_move: torch.Tensor | None = None  # with last_move=True: the last action
         self._make_specs()
         self._generator = torch.Generator(device=self.device)
         self.set_seed(torch.empty((), dtype=torch.int64).random_().item() if seed is None
@@ -123,6 +127,9 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         if p.coarse_size:
             c = p.coarse_size
             options["coarse_view"] = Unbounded((*agents, len(COARSE_CHANNELS), c, c),
+                                               device=self.device)
+        if p.last_move:
+            options["last_move"] = Categorical(5, shape=agents, dtype=torch.int64,
                                                device=self.device)
         self.observation_spec = Composite(
             agents=Composite(
@@ -192,7 +199,13 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
                 torch.where(mask.view(-1, *([1] * (new.dim() - 1))), new, kept)
                 for new, kept in zip(fresh, old, strict=True)
             ))
-        return self._tensordict(self.state, dynamics.reset_outputs(self.state, self.params))
+        out = dynamics.reset_outputs(self.state, self.params)
+        if self.params.last_move:
+            hold = torch.full((b, self.n_agents), dynamics.HOLD, device=self.device)
+            self._last_move = hold if self._last_move is None else torch.where(
+                mask.unsqueeze(-1), hold, self._last_move)
+            out["last_move"] = self._last_move
+        return self._tensordict(self.state, out)
 
     def _check_positions(self, position: torch.Tensor) -> torch.Tensor:
         b, n = self.batch_size[0], self.n_agents
@@ -241,6 +254,8 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._check_action(tensordict.get(("agents", "action")).to(self.device))
         self.state, outputs = self._step_fn(self.state, action, self.params)
+        if self.params.last_move:
+            self._last_move = outputs["last_move"] = action.clone()
         return self._tensordict(self.state, outputs)
 
     def _tensordict(self, state: CoverageState, out: dict[str, torch.Tensor]) -> TensorDict:

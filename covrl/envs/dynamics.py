@@ -74,6 +74,7 @@ class CoverageParams:
     shield: bool = False                       # output the connectivity shield's mask
     view_radius: int = 0                       # output local_view of this radius; 0: off
     coarse_size: int = 0                       # output coarse_view of this size; 0: off
+    last_move: bool = False                    # output each agent's previous move
     obstacles: tuple[tuple[bool, ...], ...] | str | None = None  # [H][W], True: blocked
     failure_prob: float = 0.0                  # chance an agent fails, per agent and step
     width: int = field(init=False)

@@ -10,3 +10,4 @@ share_params: false       # false: one network per agent, as in the paper
 agent_index: 0            # K > 0: append each agent's index, one-hot over K >= N (a shared network can tell agents apart); 0: off
 prior: null               # a baseline (formation, greedy ...): a residual policy on its moves (reads what it reads); null: off
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
+no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
