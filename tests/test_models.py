@@ -6,6 +6,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.envs import CoverageEnv
 from covrl.models import (
+    BAR,
+    LAST_MOVE,
     PRIOR_ACTION,
     AgentMLP,
     ResidualLogits,
@@ -221,3 +223,31 @@ def test_the_pull_toward_the_prior_is_its_moves_cross_entropy_and_raises_its_pro
         optim.step()
         optim.zero_grad()
     assert by_hand() < before
+
+
+def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(cfg_of):
+    """model.no_reversal: the move that undoes an agent's last move (north <-> south,
+    east <-> west) loses BAR from its logit, except where the prior takes that move or the
+    last move was hold; every other logit is the residual's. Refused without env.last_move."""
+    overrides = ("recipe=residual", "model.prior=formation_local", "model.no_reversal=true")
+    kwargs = dict(num_envs=64, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
+                  comm_range=4.0, shield=True, seed=0, compile=False)
+    env = CoverageEnv(**kwargs, last_move=True)
+    actor = make_actor(env, cfg_of(*overrides).model, "cpu")
+    residual = next(m for m in actor.modules() if isinstance(m, ResidualLogits))
+    td = env.reset()
+    last = torch.randint(0, 5, td[LAST_MOVE].shape, generator=torch.Generator().manual_seed(0))
+    td.set(LAST_MOVE, last)
+    with torch.no_grad():
+        barred_logits = residual(td.clone())["agents", "logits"]
+        residual.no_reversal = False
+        free = residual(td.clone())
+    move = free[PRIOR_ACTION]
+    back = torch.tensor([1, 0, 3, 2, 4])[last]
+    barred = (back != move) & (last != 4)
+    assert barred.any() and (~barred).any()
+    expected = free["agents", "logits"] - BAR * torch.nn.functional.one_hot(back, 5) * \
+        barred.unsqueeze(-1)
+    torch.testing.assert_close(barred_logits, expected)
+    with pytest.raises(ValueError, match="env.last_move"):
+        make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")

@@ -73,6 +73,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
     ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
     ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
+    ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):

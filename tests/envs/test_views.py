@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+from torchrl.envs.utils import check_env_specs
 
 from covrl.envs import CoverageEnv
 from covrl.envs import dynamics as dyn
@@ -84,3 +85,21 @@ def test_team_gain_is_the_change_of_the_components_max_map():
     team_after = out["z"][0].amax(0).sum()
     expected = 2.0 * (team_after - team_before).item()  # h_A = 2; connected: one component
     assert out["awareness_gain"][0].tolist() == pytest.approx([expected, expected], rel=1e-5)
+
+
+def test_last_move_hands_back_each_agents_previous_move_and_holds_after_a_reset():
+    """env.last_move: hold after a reset (in the reset envs only), then the move each agent
+    was given on the step before, in rollouts too."""
+    env = CoverageEnv(num_envs=3, n_agents=2, last_move=True, seed=0, compile=False)
+    check_env_specs(env)
+    td = env.reset()
+    assert td["agents", "last_move"].eq(4).all()
+    action = torch.tensor([[0, 2], [3, 1], [4, 4]])
+    td = env.step(td.set(("agents", "action"), action))["next"]
+    assert torch.equal(td["agents", "last_move"], action)
+    td = env.reset(td.set("_reset", torch.tensor([[True], [False], [False]])))
+    assert td["agents", "last_move"].tolist() == [[4, 4], [3, 1], [4, 4]]
+    data = env.rollout(6, break_when_any_done=False)
+    assert torch.equal(data["next", "agents", "last_move"], data["agents", "action"])
+    assert torch.equal(data["agents", "last_move"][:, 1:], data["agents", "action"][:, :-1])
+    assert "last_move" not in CoverageEnv(num_envs=1).observation_spec["agents"].keys()
