@@ -27,6 +27,7 @@ from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from covrl.baselines import BASELINES
 from covrl.envs.dynamics import HOLD
+from covrl.envs.grid import OPPOSITE
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
@@ -34,7 +35,6 @@ MASK = ("agents", "action_mask")
 ALIVE = ("agents", "alive")
 PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
 LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move
-BACK = (1, 0, 3, 2, 4)  # eq. (6): the move that undoes north, south, east, west, hold
 BAR = 1e4  # taken off a barred move's logit: never its argmax, sampled with p < e^-1000
 
 
@@ -192,7 +192,7 @@ class ResidualLogits(TensorDictModuleBase):
         self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys,
                                            *([LAST_MOVE] if no_reversal else [])]))
         self.out_keys = list(logits.out_keys)
-        self.register_buffer("back", torch.tensor(BACK), persistent=False)
+        self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         # a copy of what it reads (the failed agents too), so its move is no action of td

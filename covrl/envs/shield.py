@@ -35,7 +35,7 @@ import math
 
 import torch
 
-from covrl.envs.grid import MOVES, off_diagonal, pairwise_offset, pairwise_sq_dist
+from covrl.envs.grid import MOVES, OPPOSITE, off_diagonal, pairwise_offset, pairwise_sq_dist
 
 
 @functools.cache
@@ -78,7 +78,7 @@ def link_moves(comm_d2: int, reach: int) -> torch.Tensor:
     # -S(delta) at -delta: a point reflection of the offsets, and of the moves (north <-> south,
     # east <-> west)
     mirror = 2 * r - search
-    table[mirror[:, 0], mirror[:, 1]] = sets[best][:, [1, 0, 3, 2, 4]]
+    table[mirror[:, 0], mirror[:, 1]] = sets[best][:, list(OPPOSITE)]
     return table
 
 
