@@ -111,9 +111,10 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     mean of each loss term (and the gradient norm) over the minibatches. Without
     ``actor_learns`` only the critic's term is minimised (after a warm start). With
     ``train.prior_coef`` the actor's terms include the pull toward the prior's move."""
+    terms = LOSS_TERMS if actor_learns else ("loss_critic",)
     pull = actor_learns and train_cfg.prior_coef > 0
-    terms = (*LOSS_TERMS, "loss_prior") if pull else LOSS_TERMS if actor_learns else \
-        ("loss_critic",)
+    if pull:
+        terms = (*terms, "loss_prior")
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
                                     target_params=loss_module.target_critic_network_params)

@@ -1,9 +1,8 @@
 """What a trained residual team does in each evaluation episode: the episode's mean Z (from
-its ``results.json``), the
-period with which the team's positions repeat over the second half of the episode (None: no
-period of 60 steps or less), and the fraction of agent-steps whose move is not the prior's.
-The standard evaluation (argmax actions, collision resolution off, eval seed and episodes
-of the run's config).
+its ``results.json``), the period with which the team's positions repeat over the second half
+of the episode (None: no period of 60 steps or less), and the fraction of agent-steps whose
+move is not the prior's. The standard evaluation (argmax actions, collision resolution off,
+eval seed and episodes of the run's config).
 
     .venv/bin/python experiments/lost_episodes.py RUN_DIR [RUN_DIR ...]
 """
@@ -15,7 +14,7 @@ import sys
 from pathlib import Path
 
 import torch
-from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.checkpoint import load_checkpoint
 from covrl.evaluate import make_eval_env, policy_from_checkpoint
@@ -28,15 +27,10 @@ LONGEST_PERIOD = 60
 def episodes(run_dir: Path) -> list[tuple[float, int | None, float]]:
     actor, cfg = policy_from_checkpoint(load_checkpoint(run_dir / "checkpoints" / "last.pt"))
     env = make_eval_env(cfg.env, cfg.eval)
-    td = env.reset()
-    position, departure = [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(cfg.env.max_steps):
-            td = actor(td)
-            departure.append((td["agents", "action"] != td[PRIOR_ACTION]).float().mean(-1))
-            td = step_mdp(env.step(td))
-            position.append(td["agents", "position"].clone())
-    position, departure = torch.stack(position, 1), torch.stack(departure, 1)
+        data = env.rollout(cfg.env.max_steps, actor)
+    departure = (data["agents", "action"] != data[PRIOR_ACTION]).float().mean(-1)
+    position = data["next", "agents", "position"]
     late = position[:, position.shape[1] // 2:]
     scores = json.loads((run_dir / "results.json").read_text())["per_episode"]["mean_awareness"]
     rows = []
