@@ -1,15 +1,20 @@
 # @package _global_
-# The project's set-up: the paper's, plus two changes, each measured (docs/training.md):
-# - one actor (and critic) shared by all agents: on a connected team the consensus maps are
-#   the same map, so the agents move alike and keep their links; the weights do not depend on
-#   N either;
-# - the connectivity shield (covrl/envs/shield.py): only moves that cannot disconnect the team,
-#   so xi = 100 by construction in the evaluation.
-# The learning views and the team reward are options (env.view_radius, env.coarse_size,
-# model.inputs, env.reward=team) that did not measure better on top of these two.
+# The project's set-up: recipe=shared (the shield, one actor shared by all agents) plus three
+# changes, each measured on its own (docs/training.md, "What the learning experiments found"):
+# - a residual policy on the decentralised formation sweep (model.prior=formation_local): the
+#   actor's logits plus model.prior_logit on the move that sweep takes, so training starts from
+#   the strongest baseline and PPO learns where to leave it; each agent's prior reads its own
+#   and its linked neighbours' positions only, so the team stays decentralised;
+# - the awareness reward (env.reward=awareness): the own map's mean Z, what Table I measures;
+# - no undoing one's own last move unless the prior does (model.no_reversal, with
+#   env.last_move), against the two-step cycles of the argmax policy.
 # Every override on the command line still applies on top.
 recipe: covrl
 env:
   shield: true
+  reward: awareness
+  last_move: true
 model:
   share_params: true
+  prior: formation_local
+  no_reversal: true
