@@ -1,4 +1,5 @@
-"""Training speed against its floors, for the paper recipe and the project's (``recipe=covrl``).
+"""Training speed against its floors, for the paper recipe and the project's (``recipe=covrl``;
+``recipe=shared`` is its first set-up).
 
 For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a few iterations
 of the training loop (``covrl.train``'s collector, GAE and PPO update, after one warm-up
@@ -17,7 +18,8 @@ Each floor is the fastest of three repeats; the training is timed once, over
 It prints frames/s of each, the ratio training time / (env floor + network floor), and the
 projected wall time of 500 episodes. Asserts nothing.
 
-    .venv/bin/python benchmarks/train_speed.py [--agents 4] [--recipes paper covrl] [algo=mappo]
+    .venv/bin/python benchmarks/train_speed.py [--agents 4] [--recipes paper covrl]
+        [algo=mappo]
 """
 
 from __future__ import annotations

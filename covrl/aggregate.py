@@ -26,6 +26,7 @@ from covrl.report import (
     BASELINES,
     COLOURS,
     LEARNED,
+    RECIPES,
     Config,
     Run,
     best_baseline,
@@ -89,11 +90,12 @@ def score_matrices(groups: Groups, key: str) -> dict[str, np.ndarray]:
 
 def comparisons(methods: set[str]) -> list[tuple[str, str]]:
     """The pairs ``(X, Y)`` whose P(X > Y) is reported: MAPPO vs IPPO within each recipe,
-    recipe=covrl vs recipe=paper within each algorithm, and each recipe=covrl algorithm vs
-    the best baseline."""
-    pairs = [("mappo", "ippo"), ("mappo+covrl", "ippo+covrl"), ("ippo+covrl", "ippo"),
-             ("mappo+covrl", "mappo"), ("ippo+covrl", BEST), ("mappo+covrl", BEST),
-             ("ippo", BEST), ("mappo", BEST)]
+    each recipe vs each earlier one of :data:`RECIPES` within each algorithm (shared vs paper,
+    covrl vs paper, covrl vs shared), and each learned method vs the best baseline."""
+    pairs = [(f"mappo{r}", f"ippo{r}") for r in RECIPES]
+    pairs += [(f"{a}{later}", f"{a}{earlier}") for i, later in enumerate(RECIPES)
+              for earlier in RECIPES[:i] for a in ("ippo", "mappo")]
+    pairs += [(m, BEST) for r in RECIPES[::-1] for m in (f"ippo{r}", f"mappo{r}")]
     return [(x, y) for x, y in pairs if x in methods and y in methods]
 
 
@@ -136,14 +138,15 @@ def label(method: str) -> str:
 def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
     """Per configuration: the paper, the best baseline, and each recipe's better algorithm
     (mean over its seeds), mean awareness / ξ; then how many rows each recipe wins."""
-    lines = ["| N | σ (m) | R (m) | paper | best baseline | recipe=paper (better algorithm) | "
-             "recipe=covrl (better algorithm) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| N | σ (m) | R (m) | paper | best baseline | "
+             + " | ".join(f"recipe={recipe_name(r)} (better algorithm)" for r in RECIPES) + " |",
+             "|---" * (5 + len(RECIPES)) + "|"]
     counts = {"beats_baseline": 0, "beats_paper": 0, "xi_99": 0, "rows": 0}
     for config in tasks_of(groups):
         methods = groups[config]
         _, best_z, best = anchors(methods)
         cells = []
-        for recipe in ("", "+covrl"):
+        for recipe in RECIPES:
             scored = [(statistics.fmean(run_score(r, "mean_awareness") for r in methods[a]),
                        statistics.fmean(run_score(r, "connectivity_score") for r in methods[a]),
                        a, len(methods[a]))
@@ -154,7 +157,7 @@ def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
             z, xi, algo, seeds = max(scored)
             cells.append(f"{z:.3f} / {xi:.1f} ({label(algo)}, {seeds} "
                          f"seed{'' if seeds == 1 else 's'})")
-            if recipe:
+            if recipe == "+covrl":
                 counts["rows"] += 1
                 counts["beats_baseline"] += z >= best_z
                 counts["beats_paper"] += config in paper and z >= float(
@@ -166,13 +169,18 @@ def row_table(groups: Groups, paper: dict[Config, dict[str, str]]) -> list[str]:
         best_xi = statistics.fmean(pooled(methods[best], "connectivity_score"))
         n, sigma, comm = config
         lines.append(f"| {n} | {sigma:g} | {comm:g} | {paper_cell} | {best_z:.3f} / "
-                     f"{best_xi:.1f} ({best}) | {cells[0]} | {cells[1]} |")
+                     f"{best_xi:.1f} ({best}) | " + " | ".join(cells) + " |")
     if counts["rows"]:
         lines += ["", f"recipe=covrl (better algorithm, mean over seeds): mean awareness ≥ the "
                   f"best baseline in {counts['beats_baseline']} of {counts['rows']} rows, ≥ the "
                   f"paper in {counts['beats_paper']} of {counts['rows']}, ξ ≥ 99 in "
                   f"{counts['xi_99']} of {counts['rows']}."]
     return lines
+
+
+def recipe_name(recipe: str) -> str:
+    """``"+covrl"`` -> ``covrl``; ``""`` (the paper's recipe) -> ``paper``."""
+    return recipe.removeprefix("+") or "paper"
 
 
 def better_algorithm(methods: dict[str, list[Run]], recipe: str) -> str | None:

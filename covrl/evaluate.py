@@ -57,7 +57,7 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
         if other_n and not cfg.model.share_params:
             why = (f"its actor has one network per agent (model.share_params=false), for "
                    f"{trained['n_agents']} agents; train with model.share_params=true (as "
-                   f"recipe=covrl does) for weights that do not depend on N")
+                   f"recipe=shared and recipe=covrl do) for weights that do not depend on N")
         elif other_n and cfg.model.get("agent_index"):
             why = (f"its inputs end with a one-hot agent index of width "
                    f"model.agent_index={cfg.model.agent_index}")

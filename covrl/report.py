@@ -62,9 +62,11 @@ from matplotlib.ticker import MaxNLocator
 
 from covrl.atomic import write_atomic
 
-# A learned method is the algorithm, with "+<recipe>" for recipes other than the paper's.
-LEARNED = ("ippo", "mappo", "ippo+covrl", "mappo+covrl")
-BASELINES = ("random", "lawnmower", "greedy", "formation")  # display order; others follow
+# A learned method is the algorithm, with "+<recipe>" for recipes other than the paper's:
+# recipe=paper, recipe=shared (the project's first set-up) and recipe=covrl (its best).
+RECIPES = ("", "+shared", "+covrl")
+LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ("ippo", "mappo"))
+BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local")  # display order
 PAPER = "paper (PPO)"
 PRESET = (4, 5.0, 15.0)  # the paper preset: covrl-train with no overrides
 FIG4_CONFIG = PRESET
@@ -72,8 +74,8 @@ FIG5_CONFIGS = ((4, 5.0, 15.0), (4, 7.0, 15.0), (6, 5.0, 15.0))
 FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
 STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
-COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange", "ippo+covrl": "tab:green",
-           "mappo+covrl": "tab:red"}
+COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange", "ippo+shared": "tab:olive",
+           "mappo+shared": "tab:purple", "ippo+covrl": "tab:green", "mappo+covrl": "tab:red"}
 BASELINE_COLOUR = "tab:gray"
 
 

@@ -3,7 +3,7 @@
     .venv/bin/python experiments/imitation_only.py env.n_agents=4 env.sensing_radius=5.0 \
         env.comm_range=5.0 train.warm_start_rounds=3
 
-Any ``covrl-train`` override applies; ``recipe=covrl train.warm_start=greedy`` come first. The
+Any ``covrl-train`` override applies; ``recipe=shared train.warm_start=greedy`` come first. The
 actor is initialised right after the env (``covrl-train`` builds the critic in between, so
 its warm start starts from other weights).
 """
@@ -20,7 +20,7 @@ from covrl.train import make_train_env
 
 torch.set_num_threads(1)
 overrides = sys.argv[1:]
-cfg = compose_config("config", ["recipe=covrl", "train.warm_start=greedy", "eval.gif=false",
+cfg = compose_config("config", ["recipe=shared", "train.warm_start=greedy", "eval.gif=false",
                                 *overrides])
 torch.manual_seed(cfg.train.seed)
 actor = make_actor(make_train_env(cfg), cfg.model, "cpu")

@@ -6,7 +6,7 @@ evidence that (8b) does not rank controllers the way the evaluation does (docs/t
 
 prints, per configuration and baseline, Table I's mean awareness and each reward term summed
 over an episode (mean over agents and over the 10 evaluation episodes: eval seed 1000,
-collision resolution off, the shield's env as recipe=covrl trains in); the last two columns
+collision resolution off, the shield's env as recipe=shared trains in); the last two columns
 are the refresh reward's term per step with h_Z = 1 (env.reward=refresh, docs/model.md), on
 the scale of the mean awareness, and the overlap of sensing disks per agent and step
 (dynamics.disk_overlap, what env.h_O weighs).

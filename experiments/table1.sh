@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Table I again (`make table1`): the four baselines on the twelve configurations, then both
+# Table I again (`make table1`): the five baselines on the twelve configurations, then the
 # recipes x IPPO/MAPPO x the twelve configurations, one training seed at a time (every cell
 # gets seed 0 before any gets seed 1, so a sweep cut short is still a whole table), then the
 # report. Resumable at any point: a finished run (results.json) is skipped and an interrupted
 # one resumes from its checkpoint, also on a fresh machine for the runs committed under
 # docs/results/runs/ (below). Spread it over machines with RECIPES / SEEDS and merge by
 # giving covrl-report every folder.
-#   bash experiments/table1.sh                      # everything (both recipes, seeds 0 1 2)
+#   bash experiments/table1.sh                      # recipe=paper and recipe=covrl, seeds 0 1 2
+#   RECIPES=shared bash experiments/table1.sh       # the former recipe=covrl (its runs are committed)
 #   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
 #   JOBS=1 bash experiments/table1.sh               # one run at a time (default: 2, one a core)
 set -euo pipefail
@@ -23,7 +24,7 @@ for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; d
   name=$(basename "$kept")
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
-$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation env.n_agents=2,4,6 \
+$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
 for seed in $seeds; do

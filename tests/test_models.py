@@ -23,7 +23,7 @@ VIEW_INPUTS = ("model.inputs=[local_view,coarse_view]",)
 
 
 def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
-    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
+    model = cfg_of("recipe=shared", *VIEW_INPUTS).model
     env = CoverageEnv(num_envs=64, n_agents=4, shield=True, seed=0, compile=False, **VIEWS)
     actor = make_actor(env, model, "cpu")
     td = env.reset()
@@ -36,7 +36,7 @@ def test_the_shielded_actor_samples_only_allowed_moves(cfg_of):
 
 
 def test_inputs_are_flattened_and_concatenated(cfg_of):
-    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
+    model = cfg_of("recipe=shared", *VIEW_INPUTS).model
     env = CoverageEnv(num_envs=3, n_agents=2, **VIEWS)
     critic = make_critic(env, model, cfg_of().algo, "cpu")
     td = env.reset()
@@ -50,14 +50,14 @@ def test_inputs_are_flattened_and_concatenated(cfg_of):
 
 
 def test_an_input_the_env_does_not_output_is_refused(cfg_of):
-    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
+    model = cfg_of("recipe=shared", *VIEW_INPUTS).model
     with pytest.raises(ValueError, match="model.inputs"):
         make_actor(CoverageEnv(n_agents=2), model, "cpu")
 
 
 def test_the_shared_view_actor_has_the_same_weights_for_any_n(cfg_of):
     """Trained on N, run on M: a shared actor is one network over N-free inputs."""
-    model = cfg_of("recipe=covrl", *VIEW_INPUTS).model
+    model = cfg_of("recipe=shared", *VIEW_INPUTS).model
     small = make_actor(CoverageEnv(n_agents=2, shield=True, **VIEWS), model, "cpu")
     large = make_actor(CoverageEnv(n_agents=5, shield=True, **VIEWS), model, "cpu")
     shapes = {k: v.shape for k, v in small.state_dict().items()}
@@ -103,7 +103,7 @@ def test_agent_mlp_initialises_like_nn_linear():
 
 
 def test_the_cnn_model_encodes_each_map_and_its_shared_weights_do_not_depend_on_n(cfg_of):
-    model = cfg_of("recipe=covrl", "model=cnn").model
+    model = cfg_of("recipe=shared", "model=cnn").model
     shapes = []
     for n in (2, 5):
         env = CoverageEnv(num_envs=3, n_agents=n, compile=False, **VIEWS)
@@ -136,7 +136,7 @@ def test_per_agent_cnn_encoders_keep_each_agents_input_apart(cfg_of):
 
 
 def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
-    model = cfg_of("recipe=covrl", "model.agent_index=3").model
+    model = cfg_of("recipe=shared", "model.agent_index=3").model
     env = CoverageEnv(num_envs=2, n_agents=3, compile=False, **VIEWS)
     actor = make_actor(env, model, "cpu")
     td = env.reset()
@@ -145,7 +145,7 @@ def test_the_agent_index_lets_a_shared_actor_tell_agents_apart(cfg_of):
     assert not torch.allclose(logits[:, 0], logits[:, 1])
     first = next(m for m in actor.modules() if isinstance(m, AgentMLP)).weights[0]
     assert first.shape == (1, 2 + 8 * 8 + 3, 256)  # one network, index appended
-    wide = make_actor(env, cfg_of("recipe=covrl", "model.agent_index=8").model, "cpu")
+    wide = make_actor(env, cfg_of("recipe=shared", "model.agent_index=8").model, "cpu")
     assert next(m for m in wide.modules() if isinstance(m, AgentMLP)).weights[0].shape[1] == \
         2 + 8 * 8 + 8  # one-hot over 8, whatever N (<= 8) is
     with pytest.raises(ValueError, match="model.agent_index"):
@@ -160,7 +160,7 @@ def test_a_residual_actor_adds_the_bonus_on_its_priors_move(cfg_of):
     env = CoverageEnv(num_envs=4, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
                       comm_range=4.0, shield=True, collision_resolution=False, seed=0,
                       compile=False)
-    residual = make_actor(env, cfg_of("recipe=covrl", "model.prior=formation",
+    residual = make_actor(env, cfg_of("recipe=shared", "model.prior=formation",
                                       "model.prior_logit=100").model, "cpu")
     network = next(m for m in residual.modules() if isinstance(m, ResidualLogits)).logits
     formation = FormationBaseline(env)
@@ -185,7 +185,7 @@ def test_a_residual_actor_adds_the_bonus_on_its_priors_move(cfg_of):
 @pytest.mark.parametrize(("override", "match"), [("model.prior=nobody", "model.prior"),
                                                  ("model.prior_logit=0", "model.prior_logit")])
 def test_a_bad_prior_is_refused(cfg_of, override, match):
-    model = cfg_of("recipe=covrl", "model.prior=formation", override).model
+    model = cfg_of("recipe=shared", "model.prior=formation", override).model
     with pytest.raises(ValueError, match=match):
         make_actor(CoverageEnv(n_agents=2, shield=True), model, "cpu")
 

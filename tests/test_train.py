@@ -111,26 +111,35 @@ def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
         train(tiny_cfg("env.comm_range=-2"), tmp_path)
 
 
-def test_the_covrl_recipe_sets_its_pieces_and_overrides_apply_on_top(cfg_of):
-    paper, covrl = cfg_of(), cfg_of("recipe=covrl", "algo=mappo", "env.view_radius=3")
-    assert paper.recipe == "paper" and covrl.recipe == "covrl"
+def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
+    paper, shared = cfg_of(), cfg_of("recipe=shared", "algo=mappo", "env.view_radius=3")
+    covrl = cfg_of("recipe=covrl", "model.prior_logit=5")
+    assert (paper.recipe, shared.recipe, covrl.recipe) == ("paper", "shared", "covrl")
     assert not paper.env.shield and paper.env.reward == "paper"
     assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
-    assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "paper"
-    assert covrl.env.view_radius == 3 and covrl.algo.name == "mappo"
-    assert list(covrl.model.inputs) == ["observation"]
-    residual = cfg_of("recipe=residual", "model.prior_logit=5")
+    assert shared.env.shield and shared.model.share_params and shared.env.reward == "paper"
+    assert shared.env.view_radius == 3 and shared.algo.name == "mappo"
+    assert list(shared.model.inputs) == ["observation"] and shared.model.prior is None
+    assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "awareness"
+    assert covrl.model.prior == "formation_local" and covrl.model.prior_logit == 5
+    assert covrl.env.last_move and covrl.model.no_reversal and covrl.algo.name == "ippo"
+    residual = cfg_of("recipe=residual")
     assert residual.recipe == "residual" and residual.env.shield and residual.model.share_params
     assert residual.env.reward == "awareness" and residual.model.prior == "formation"
-    assert residual.model.prior_logit == 5 and covrl.model.prior is None
+    assert not residual.model.no_reversal
+
+
+def test_tiny_shared_recipe_run_with_views(tmp_path, tiny_cfg):
+    result = train(tiny_cfg("recipe=shared", "env.view_radius=1", "env.coarse_size=3",
+                            "env.reward=team", "model.inputs=[local_view,coarse_view]"), tmp_path)
+    assert result["recipe"] == "shared" and result["config"]["env"]["shield"]
+    assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
-    result = train(tiny_cfg("recipe=covrl", f"algo={algo}", "env.view_radius=1",
-                            "env.coarse_size=3", "env.reward=team",
-                            "model.inputs=[local_view,coarse_view]"), tmp_path)
-    assert result["recipe"] == "covrl" and result["config"]["env"]["shield"]
+    result = train(tiny_cfg("recipe=covrl", f"algo={algo}"), tmp_path)
+    assert result["recipe"] == "covrl" and result["config"]["model"]["prior"] == "formation_local"
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
 
@@ -360,7 +369,7 @@ def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cf
 
 
 def test_an_indexed_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cfg):
-    train(tiny_cfg("recipe=covrl", "model.agent_index=4"), tmp_path)  # 3 agents, width 4
+    train(tiny_cfg("recipe=shared", "model.agent_index=4"), tmp_path)  # 3 agents, width 4
     saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
     policy, _ = policy_from_checkpoint(saved, env_overrides={"n_agents": 4})  # fits
     with pytest.raises(ValueError, match=r"model.agent_index=4 .*at least n_agents=5"):
@@ -393,7 +402,7 @@ def test_the_evaluation_counts_only_cells_without_obstacles():
 def test_a_warm_start_clones_the_controller_before_ppo(tmp_path, tiny_cfg):
     from covrl import warm_start
 
-    cfg = tiny_cfg("recipe=covrl", "train.warm_start=formation", "train.warm_start_episodes=8",
+    cfg = tiny_cfg("recipe=shared", "train.warm_start=formation", "train.warm_start_episodes=8",
                    "train.warm_start_epochs=30", "train.lr=0.01", "env.comm_range=3")
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, "cpu")

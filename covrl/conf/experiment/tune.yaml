@@ -1,7 +1,7 @@
 # @package _global_
 # PPO tuned, not guessed: an Optuna (TPE) search over the PPO hyperparameters, maximising the
 # evaluation's mean awareness. Needs the `tune` extra (pip install 'covrl[tune]').
-#   covrl-train -m experiment=tune recipe=covrl env.n_agents=4 env.comm_range=5 threads=1
+#   covrl-train -m experiment=tune recipe=shared env.n_agents=4 env.comm_range=5 threads=1
 #   covrl-train -m experiment=tune hydra.sweeper.n_trials=60 hydra/launcher=local
 # Tune on configurations outside Table I and check the result on others. Each search is a new
 # study in its own dir (optimization_results.yaml there holds the best parameters).
