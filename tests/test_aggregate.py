@@ -90,3 +90,12 @@ def test_a_row_below_the_paper_gets_a_measured_note(tmp_path):
     assert "0.310 against 0.305 over the 10 before: flat" in notes[0]
     assert "60% awareness_gain (exploration 30%, connectivity 5%, boundary 5%" in notes[0]
     assert "awareness 0%" not in notes[0]  # a term the run never logged is not listed
+
+
+def test_each_recipe_is_compared_with_each_earlier_one_and_with_the_best_baseline():
+    pairs = aggregate.comparisons({*report.LEARNED, aggregate.BEST})
+    assert len(pairs) == len(set(pairs)) == 3 + 6 + 6  # MAPPO-IPPO, recipe pairs, vs best
+    assert {("ippo+shared", "ippo"), ("mappo+covrl", "mappo"), ("ippo+covrl", "ippo+shared"),
+            ("mappo+covrl", aggregate.BEST)} <= set(pairs)
+    assert ("ippo+shared", "ippo+covrl") not in pairs  # a later recipe is always X
+    assert aggregate.comparisons({"ippo", "ippo+covrl"}) == [("ippo+covrl", "ippo")]
