@@ -7,7 +7,8 @@
 # docs/results/runs/ (below). Spread it over machines with RECIPES / SEEDS and merge by
 # giving covrl-report every folder.
 #   bash experiments/table1.sh                      # recipe=paper and recipe=covrl, seeds 0 1 2
-#   RECIPES=shared bash experiments/table1.sh       # the former recipe=covrl (its runs are committed)
+#   RECIPES=shared bash experiments/table1.sh       # the former recipe=covrl: its 72 runs are
+#                                                   # committed, so this finds them done
 #   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
 #   JOBS=1 bash experiments/table1.sh               # one run at a time (default: 2, one a core)
 set -euo pipefail

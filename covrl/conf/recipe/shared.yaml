@@ -1,5 +1,5 @@
 # @package _global_
-# The project's first set-up (recipe=covrl until revision e3ed6be; the runs it made for Table I,
+# The project's first set-up (called recipe=covrl before revision 617dd14; the runs it made for Table I,
 # the robustness, generalisation and obstacle scenarios are labelled `shared`): the paper's,
 # plus two changes, each measured (docs/training.md):
 # - one actor (and critic) shared by all agents: on a connected team the consensus maps are
