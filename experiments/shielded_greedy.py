@@ -18,11 +18,10 @@ import sys
 import torch
 
 from covrl.baselines import GreedyBaseline
-from covrl.baselines.greedy import HOLD
 from covrl.config import compose_config, env_kwargs
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
-from covrl.envs.dynamics import comm_graph, move
+from covrl.envs.dynamics import comm_graph
 from covrl.envs.shield import action_mask
 from covrl.evaluate import evaluate
 
@@ -30,22 +29,15 @@ from covrl.evaluate import evaluate
 class ShieldedGreedy(GreedyBaseline):
     """Greedy's targets and move ranking; the shield's mask in place of its look-ahead."""
 
-    def __init__(self, env: CoverageEnv, gamma: float = 0.7):
-        super().__init__(env, gamma)
-        self.height = env.params.grid_size[1]
-
     def forward(self, td):
         position = td.get(("agents", "position"))
         b, n, _ = position.shape
         alive = working_agents(td)
-        gap = self.targets(position, td.get(("agents", "z")).flatten(2)) - position
-        candidate, _ = move(position.unsqueeze(2).expand(b, n, 5, 2),
-                            self.actions.expand(b, n, 5), self.free)  # [B, N, 5, 2]
-        progress = (gap.unsqueeze(2) * (candidate - position.unsqueeze(2))).sum(-1)
+        candidate, progress = self.progress(position, td.get(("agents", "z")).flatten(2))
         offset = candidate.unsqueeze(3) - position.view(b, 1, 1, n, 2)  # [B, N, 5, N, 2]
         linked = comm_graph(position, self.comm_d2, alive).unsqueeze(2)  # [B, N, 1, N]
         pull = ((offset * offset).sum(-1) * linked).sum(-1)  # [B, N, 5]
-        key = torch.where(progress > 0, -progress, 2 * pull + (self.actions != HOLD).long())
+        key = self.rank(progress, pull)
         allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
         action = key.masked_fill(~allowed, torch.iinfo(key.dtype).max).argmin(-1)
         return td.set(("agents", "action"), action)

@@ -81,22 +81,28 @@ class GreedyBaseline(TensorDictModuleBase):
         score = score.masked_fill(~self.free.flatten(), -1.0)  # never aim at an obstacle
         return self.cell_xy[score.argmax(-1)]
 
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        position = td.get(("agents", "position"))
-        z = td.get(("agents", "z")).flatten(2)
+    def progress(self, position: torch.Tensor, z: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The cell after each of the five moves ``[B, N, 5, 2]`` (a move out of D or into an
+        obstacle stays put) and each move's progress toward the agent's target ``[B, N, 5]``:
+        the gap along the move's axis where it closes it (the larger, the better, so diagonal
+        trips alternate instead of L-turns), else <= 0."""
         b, n, _ = position.shape
-        alive = working_agents(td)
         gap = self.targets(position, z) - position  # [B, N, 2]
-
-        # Cells after each of the five moves [B, N, 5, 2]; a move out of D or into an
-        # obstacle stays put.
         candidate, _ = move(position.unsqueeze(2).expand(b, n, 5, 2),
                             self.actions.expand(b, n, 5), self.free)
-        step = candidate - position.unsqueeze(2)
-        # Moves that bring the agent closer to its target, best first: the larger the gap
-        # along the move's axis, the better (so diagonal trips alternate instead of L-turns).
-        progress = (gap.unsqueeze(2) * step).sum(-1)  # [B, N, 5], |gap on the axis| if > 0
-        not_hold = (self.actions != HOLD).long()
+        return candidate, (gap.unsqueeze(2) * (candidate - position.unsqueeze(2))).sum(-1)
+
+    def rank(self, progress: torch.Tensor, pull: torch.Tensor) -> torch.Tensor:
+        """Each move's key, lowest best: the most progress toward the target, else the
+        smallest ``pull`` (summed squared distance to the linked neighbours), holding on ties."""
+        return torch.where(progress > 0, -progress, 2 * pull + (self.actions != HOLD).long())
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        position = td.get(("agents", "position"))
+        b, n, _ = position.shape
+        alive = working_agents(td)
+        candidate, progress = self.progress(position, td.get(("agents", "z")).flatten(2))
 
         was_connected = connected(position, self.comm_d2, alive)  # [B]
         chosen = position.clone()
@@ -113,7 +119,7 @@ class GreedyBaseline(TensorDictModuleBase):
             offset = candidate[:, i].unsqueeze(2) - chosen.unsqueeze(1)  # [B, 5, N, 2]
             linked = comm_graph(chosen, self.comm_d2, alive)[:, i].unsqueeze(1)  # [B, 1, N]
             pull = ((offset * offset).sum(-1) * linked).sum(-1)  # [B, 5]
-            key = torch.where(progress[:, i] > 0, -progress[:, i], 2 * pull + not_hold)
+            key = self.rank(progress[:, i], pull)
             action[:, i] = key.masked_fill(~ok, torch.iinfo(key.dtype).max).argmin(-1)
             pick = action[:, i, None, None].expand(b, 1, 2)
             chosen[:, i] = candidate[:, i].gather(1, pick).squeeze(1)
