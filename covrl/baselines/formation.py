@@ -5,7 +5,8 @@ Agent 0 leads; agent i's slot is ``i * s`` cells east of the leader, on its row.
 ``s = min(2 sigma, R - 2)`` (in cells, at least 1) puts the sensing disks side by side where the
 links allow and keeps every formation link *slack* in the sense of the connectivity shield
 (:mod:`covrl.envs.shield`): a row in formation moves freely. The leader runs a stateless closed
-tour (the move is a function of its cell, as in :mod:`covrl.baselines.lawnmower`) over ``K``
+tour (the move is a function of its cell, as in :mod:`covrl.baselines.lawnmower`, so it is
+tabulated once per grid, ``tour [H, W]``) over ``K``
 lanes, ``K`` even, about ``N s`` apart, from ``x = sigma`` to the last column that leaves room
 for the row and a sensing radius to the east wall (closer to the walls where D is small):
 
@@ -18,7 +19,9 @@ for the row and a sensing radius to the east wall (closer to the walls where D i
 
 Followers step toward their slots, along the axis with the larger gap first. Every agent takes
 its move only where the shield's mask allows it, else the other axis toward its goal, else
-holds (the leader waits for its row). So with collision resolution off (the evaluation
+holds (the leader waits for its row). The mask is the env's ``("agents", "action_mask")``
+where the env has the shield, the same function of the positions made here where it has not.
+So with collision resolution off (the evaluation
 setting) a connected team stays connected by the shield's guarantee. Like the greedy
 baseline, it reads every agent's position (the leader's, to place each follower). Where agents
 fail (``("agents", "alive")``), the first working agent leads and the others take the slots in
@@ -46,6 +49,7 @@ from covrl.envs.dynamics import comm_graph
 from covrl.envs.shield import action_mask
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
+MASK = ("agents", "action_mask")
 
 
 class FormationBaseline(TensorDictModuleBase):
@@ -54,7 +58,8 @@ class FormationBaseline(TensorDictModuleBase):
     def __init__(self, env: CoverageEnv):
         super().__init__()
         p = env.params
-        self.in_keys = [("agents", "position")]
+        # the env's mask where it has the shield (the same mask, made once a step)
+        self.in_keys = [("agents", "position"), *([MASK] if p.shield else [])]
         self.out_keys = [("agents", "action")]
         self.width, self.height, self.comm_d2 = p.width, p.height, p.comm_d2
         n = p.n_agents
@@ -75,6 +80,11 @@ class FormationBaseline(TensorDictModuleBase):
         self.y_bot = min(max(1, sigma), p.height - 1)
         self.y_top = max(self.y_bot, p.height - 1 - sigma)
         self.register_buffer("lanes", x.to(env.device), persistent=False)
+        cells = torch.stack(torch.meshgrid(torch.arange(p.width, device=env.device),
+                                           torch.arange(p.height, device=env.device),
+                                           indexing="xy"), -1)  # [H, W, 2], (x, y)
+        self.register_buffer("tour", self.leader_move(cells.view(-1, 2)).view(p.height, p.width),
+                             persistent=False)  # the leader's move from each cell
 
     def leader_move(self, position: torch.Tensor) -> torch.Tensor:
         """The tour's move from the leader's cells ``[B, 2]`` -> ``[B]``."""
@@ -119,9 +129,12 @@ class FormationBaseline(TensorDictModuleBase):
         second_ok = torch.where(x_first, gap[..., 1] != 0, gap[..., 0] != 0)
         first = torch.where(moving, first, HOLD)
         second = torch.where(moving & second_ok, second, HOLD)
-        first = torch.where(lead, self.leader_move(leader).unsqueeze(-1), first)
+        tour = self.tour[leader[:, 1], leader[:, 0]]  # [B]
+        first = torch.where(lead, tour.unsqueeze(-1), first)
         second = torch.where(lead, HOLD, second)
-        allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
+        allowed = td.get(MASK, None)
+        if allowed is None:
+            allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
         ok_first = allowed.gather(-1, first.unsqueeze(-1)).squeeze(-1)
         ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
         action = torch.where(ok_first, first, torch.where(ok_second, second, HOLD))

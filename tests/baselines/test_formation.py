@@ -29,7 +29,8 @@ def test_the_leader_tour_is_closed_and_visits_every_lane():
         if cell in seen:
             break
         seen.add(cell)
-        dx, dy = moves[int(policy.leader_move(torch.tensor([cell]))[0])]
+        dx, dy = moves[int(policy.tour[cell[1], cell[0]])]  # the tabulated tour
+        assert int(policy.leader_move(torch.tensor([cell]))[0]) == int(policy.tour[cell[1], cell[0]])
         cell = (cell[0] + dx, cell[1] + dy)
         assert 0 <= cell[0] < 20 and 0 <= cell[1] < 12
     assert path[-1] == path[0]  # back where it started: a closed tour
@@ -56,6 +57,23 @@ def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, com
     offset = position[:, 1:] - position[:, :-1]
     off_slot = (offset[..., 1].abs() + (offset[..., 0] - policy.spacing).abs()).float()
     assert (off_slot <= 2).float().mean() > 0.9
+
+
+@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline])
+def test_the_env_s_mask_and_the_baseline_s_own_give_the_same_moves(baseline):
+    # with the shield the baseline reads the env's ("agents", "action_mask"), without it makes
+    # the same mask itself: the same moves, step for step, failures included
+    kwargs = dict(num_envs=8, n_agents=5, sensing_radius=3.0, comm_range=6.0, seed=3,
+                  collision_resolution=False, failure_prob=0.5)
+    shielded, plain = CoverageEnv(shield=True, **kwargs), CoverageEnv(**kwargs)
+    a, b = baseline(shielded), baseline(plain)
+    assert ("agents", "action_mask") in a.in_keys and ("agents", "action_mask") not in b.in_keys
+    td_a, td_b = shielded.reset(), plain.reset()
+    for _ in range(200):
+        td_a, td_b = a(td_a), b(td_b)
+        assert torch.equal(td_a["agents", "action"], td_b["agents", "action"])
+        td_a, td_b = step_mdp(shielded.step(td_a)), step_mdp(plain.step(td_b))
+    assert not torch.equal(td_a["agents", "position"], shielded.reset()["agents", "position"])
 
 
 def test_local_followers_place_their_slots_from_linked_team_mates_only():
