@@ -63,8 +63,9 @@ from matplotlib.ticker import MaxNLocator
 from covrl.atomic import write_atomic
 
 # A learned method is the algorithm, with "+<recipe>" for recipes other than the paper's:
-# recipe=paper, recipe=shared (the project's first set-up) and recipe=covrl (its best).
-RECIPES = ("", "+shared", "+covrl")
+# recipe=paper, recipe=shared (the project's first set-up), recipe=covrl_wide (recipe=covrl with
+# 256-256, as it was for the Table I runs labelled so) and recipe=covrl (the project's best).
+RECIPES = ("", "+shared", "+covrl_wide", "+covrl")
 LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ("ippo", "mappo"))
 BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local")  # display order
 PAPER = "paper (PPO)"
@@ -75,7 +76,8 @@ FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
 STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
 COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange", "ippo+shared": "tab:olive",
-           "mappo+shared": "tab:purple", "ippo+covrl": "tab:green", "mappo+covrl": "tab:red"}
+           "mappo+shared": "tab:purple", "ippo+covrl": "tab:green", "mappo+covrl": "tab:red",
+           "ippo+covrl_wide": "tab:cyan", "mappo+covrl_wide": "tab:pink"}
 BASELINE_COLOUR = "tab:gray"
 
 

@@ -123,6 +123,12 @@ def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
     assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "awareness"
     assert covrl.model.prior == "formation_local" and covrl.model.prior_logit == 5
     assert covrl.env.last_move and covrl.model.no_reversal and covrl.algo.name == "ippo"
+    assert list(covrl.model.num_cells) == [64, 64]
+    wide = cfg_of("recipe=covrl_wide", "model.prior_logit=5")  # recipe=covrl with 256-256
+    assert wide.recipe == "covrl_wide" and list(wide.model.num_cells) == [256, 256]
+    assert {k: v for k, v in wide.items() if k != "recipe"} == {
+        k: (v if k != "model" else {**v, "num_cells": [256, 256]}) for k, v in covrl.items()
+        if k != "recipe"}
     residual = cfg_of("recipe=residual")
     assert residual.recipe == "residual" and residual.env.shield and residual.model.share_params
     assert residual.env.reward == "awareness" and residual.model.prior == "formation"

@@ -1,5 +1,5 @@
 # @package _global_
-# The project's set-up: recipe=shared (the shield, one actor shared by all agents) plus three
+# The project's set-up: recipe=shared (the shield, one actor shared by all agents) plus four
 # changes, each measured on its own (docs/training.md, "What the learning experiments found"):
 # - a residual policy on the decentralised formation sweep (model.prior=formation_local): the
 #   actor's logits plus model.prior_logit on the move that sweep takes, so training starts from
@@ -7,7 +7,10 @@
 #   and its linked neighbours' positions only, so the team stays decentralised;
 # - the awareness reward (env.reward=awareness): the own map's mean Z, what Table I measures;
 # - no undoing one's own last move unless the prior does (model.no_reversal, with
-#   env.last_move), against the two-step cycles of the argmax policy.
+#   env.last_move), against the two-step cycles of the argmax policy;
+# - a narrower network, 64-64 instead of the paper's 256-256 (model.num_cells): as good within
+#   the seed spread on five rows, and 2-3x faster to train; recipe=covrl_wide is the same
+#   with 256-256, as recipe=covrl was when it made the Table I runs now labelled covrl_wide.
 # Every override on the command line still applies on top.
 recipe: covrl
 env:
@@ -18,3 +21,4 @@ model:
   share_params: true
   prior: formation_local
   no_reversal: true
+  num_cells: [64, 64]
