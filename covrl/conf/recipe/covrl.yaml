@@ -9,7 +9,7 @@
 # - no undoing one's own last move unless the prior does (model.no_reversal, with
 #   env.last_move), against the two-step cycles of the argmax policy;
 # - a narrower network, 64-64 instead of the paper's 256-256 (model.num_cells): as good within
-#   the seed spread on five rows, and 2-3x faster to train; recipe=covrl_wide is the same
+#   the seed spread on five rows, and 1.5x faster to train; recipe=covrl_wide is the same
 #   with 256-256, as recipe=covrl was when it made the Table I runs now labelled covrl_wide.
 # Every override on the command line still applies on top.
 recipe: covrl
