@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Every baseline on the rows of the learning experiments (three Table I rows and two held-out
-# configurations); seconds each. Resumable like every covrl run.
+# Every baseline on the rows of the learning experiments (three Table I rows, two held-out
+# configurations, and two configurations held out until recipe=covrl was chosen, the last two);
+# seconds each. Resumable like every covrl run.
 #   BASELINES=formation bash experiments/baselines.sh   # only these baselines again
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-multirun/learning_baselines}
 for b in ${BASELINES:-random lawnmower greedy formation formation_local}; do
-  for row in "2 7 15 [30,30]" "4 5 5 [30,30]" "6 7 5 [30,30]" "3 6 8 [30,30]" "5 4 10 [24,24]"; do
+  for row in "2 7 15 [30,30]" "4 5 5 [30,30]" "6 7 5 [30,30]" "3 6 8 [30,30]" "5 4 10 [24,24]" \
+             "5 6 6 [30,30]" "3 4 10 [20,20]"; do
     set -- $row
     .venv/bin/covrl-baseline baseline=$b env.n_agents=$1 env.sensing_radius=$2 env.comm_range=$3 \
       env.grid_size=$4 eval.gif=false threads=1 \
