@@ -29,8 +29,9 @@ def test_the_leader_tour_is_closed_and_visits_every_lane():
         if cell in seen:
             break
         seen.add(cell)
-        dx, dy = moves[int(policy.tour[cell[1], cell[0]])]  # the tabulated tour
-        assert int(policy.leader_move(torch.tensor([cell]))[0]) == int(policy.tour[cell[1], cell[0]])
+        move = int(policy.tour[cell[1], cell[0]])  # the tabulated tour, as the rule says
+        assert int(policy.leader_move(torch.tensor([cell]))[0]) == move
+        dx, dy = moves[move]
         cell = (cell[0] + dx, cell[1] + dy)
         assert 0 <= cell[0] < 20 and 0 <= cell[1] < 12
     assert path[-1] == path[0]  # back where it started: a closed tour
