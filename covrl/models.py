@@ -28,10 +28,10 @@ from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 from covrl.baselines import BASELINES
 from covrl.envs.dynamics import HOLD
 from covrl.envs.grid import OPPOSITE
+from covrl.envs.shield import MASK
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
-MASK = ("agents", "action_mask")
 ALIVE = ("agents", "alive")
 PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
 LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move

@@ -26,7 +26,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
-from covrl.models import ACTION, MASK
+from covrl.envs.shield import MASK
+from covrl.models import ACTION
 
 SEED_OFFSET = 1_000_003  # the controller's episodes start from other initial conditions
 HOLD = 4

@@ -46,10 +46,9 @@ from tensordict.nn import TensorDictModuleBase
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
 from covrl.envs.dynamics import comm_graph
-from covrl.envs.shield import action_mask
+from covrl.envs.shield import MASK, action_mask
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
-MASK = ("agents", "action_mask")
 
 
 class FormationBaseline(TensorDictModuleBase):

@@ -37,6 +37,8 @@ import torch
 
 from covrl.envs.grid import MOVES, OPPOSITE, off_diagonal, pairwise_offset, pairwise_sq_dist
 
+MASK = ("agents", "action_mask")  # where the env (shield=True) puts action_mask's output
+
 
 @functools.cache
 def link_moves(comm_d2: int, reach: int) -> torch.Tensor:
