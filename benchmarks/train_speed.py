@@ -53,7 +53,7 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
     """Seconds of ``iterations`` training iterations after a warm-up one."""
     torch.manual_seed(0)
     env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, "cpu")
+    actor = make_actor(env, cfg.model, "cpu", compile=env.base_env.step_compiled)
     critic = make_critic(env, cfg.model, cfg.algo, "cpu")
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)

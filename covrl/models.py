@@ -26,6 +26,7 @@ from torchrl.modules import MaskedCategorical, PopArtValueNorm, ProbabilisticAct
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from covrl.baselines import BASELINES
+from covrl.envs.compiled import Compiled
 from covrl.envs.dynamics import HOLD
 from covrl.envs.grid import OPPOSITE
 from covrl.envs.shield import MASK
@@ -183,37 +184,55 @@ class ResidualLogits(TensorDictModuleBase):
     With ``no_reversal`` an agent may not undo its previous move (``("agents", "last_move")``,
     its own) unless the prior's move undoes it too: that move's logit loses ``BAR``. A
     deterministic residual can otherwise fall into a two-step cycle, leaving the prior where
-    the prior would go on and returning where it agrees with it."""
+    the prior would go on and returning where it agrees with it.
+
+    With ``compile`` the calls that record no gradient (the rollouts, the evaluation) run
+    :meth:`outputs` through ``torch.compile``, one graph per batch shape: some 40 small tensor
+    operations of the prior and the residual terms at every step, which cost as much as the
+    network at the training's B = 10 (``docs/performance.md``). The loss's calls run it as
+    is, so no backward is compiled; the outputs are the same either way."""
 
     def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float,
-                 no_reversal: bool = False):
+                 no_reversal: bool = False, compile: bool = False):
         super().__init__()
         self.logits, self.prior, self.bonus, self.no_reversal = logits, prior, bonus, no_reversal
-        self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys,
+        # the prior reads which agents work where the env says so (ALIVE, always from CoverageEnv)
+        self.in_keys = list(dict.fromkeys([*logits.in_keys, *prior.in_keys, ALIVE,
                                            *([LAST_MOVE] if no_reversal else [])]))
-        self.out_keys = list(logits.out_keys)
+        self.out_keys = [*logits.out_keys, PRIOR_ACTION]
         self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
+        self.rollout = (Compiled(self.outputs, torch.compile(self.outputs, dynamic=False),
+                                 "the actor's logits", batch_shape) if compile else None)
 
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        # a copy of what it reads (the failed agents too), so its move is no action of td
+    def outputs(self, td: TensorDictBase) -> TensorDictBase:
+        """The logits and the prior's move of ``td``, which holds :attr:`in_keys` only."""
+        # the prior writes its move into a copy of what it reads, so that move is no action of td
         move = self.prior(td.select(*self.prior.in_keys, ALIVE, strict=False))[ACTION]
-        self.logits(td)
-        key = self.out_keys[0]
-        logits = td.get(key)
-        td.set(PRIOR_ACTION, move)
+        key = self.logits.out_keys[0]
+        logits = self.logits(td.copy()).get(key)
         logits = logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1])
         if self.no_reversal:
             back = self.back[td.get(LAST_MOVE)]
             barred = (back != move) & (back != HOLD)
             logits = logits - BAR * (nn.functional.one_hot(back, logits.shape[-1]) *
                                      barred.unsqueeze(-1))
-        return td.set(key, logits)
+        return td.empty().set(key, logits).set(PRIOR_ACTION, move)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        inputs = td.select(*self.in_keys, strict=False)
+        compiled = self.rollout is not None and not torch.is_grad_enabled()
+        return td.update((self.rollout if compiled else self.outputs)(inputs))
 
 
-def make_actor(env, model_cfg, device) -> ProbabilisticActor:
+def batch_shape(td: TensorDictBase) -> str:
+    return f"B={', '.join(map(str, td.batch_size))}"
+
+
+def make_actor(env, model_cfg, device, compile: bool = False) -> ProbabilisticActor:
     """Section IV: hidden layers of ``num_cells`` then 5 logits, a categorical over eq. (6)
     (masked by the shield where the env has one). Deterministic exploration (evaluation)
-    takes the most likely allowed action."""
+    takes the most likely allowed action. ``compile``: a residual actor's logits run through
+    ``torch.compile`` where no gradient is recorded (:class:`ResidualLogits`)."""
     n_actions = env.full_action_spec_unbatched[ACTION].space.n
     in_keys = _inputs(env, model_cfg)[0]
     logits = TensorDictModule(_network(env, model_cfg, n_actions, False, device),
@@ -230,7 +249,7 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
             raise ValueError("model.no_reversal=true is not allowed without env.last_move=true "
                              "(the rule reads each agent's previous move)")
         logits = ResidualLogits(logits, BASELINES[model_cfg.prior](env),
-                                model_cfg.prior_logit, no_reversal)
+                                model_cfg.prior_logit, no_reversal, compile)
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,

@@ -24,11 +24,14 @@ TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_scor
 
 
 def start(cfg) -> None:
-    """What every entry point does first: tune malloc where the env's maps are large enough to
-    need it (a process-wide change, so only entry points make it) and set torch's threads."""
-    if "env" in cfg and "checkpoint" not in cfg:  # covrl-evaluate's env: overrides only
-        batch = max(cfg.train.num_envs if "train" in cfg else 1, cfg.eval.episodes)
-        keep_freed_memory(map_bytes(batch, cfg.env.n_agents, cfg.env.grid_size))
+    """What every entry point does first: tune malloc where it pays (a process-wide change, so
+    only entry points make it) and set torch's threads. Training always: its update copies
+    tens of MB at any B (each minibatch, the value passes' inputs), which glibc would map and
+    unmap every time. An evaluation where the env's maps are large enough to need it."""
+    if "train" in cfg:
+        keep_freed_memory()
+    elif "env" in cfg and "checkpoint" not in cfg:  # covrl-evaluate's env: overrides only
+        keep_freed_memory(map_bytes(cfg.eval.episodes, cfg.env.n_agents, cfg.env.grid_size))
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
 

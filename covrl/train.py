@@ -118,7 +118,7 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
                                     target_params=loss_module.target_critic_network_params)
-    buffer.extend(data.reshape(-1))
+    buffer.extend(data.exclude("next").reshape(-1))  # with GAE done the loss reads no next state
     losses = []
     for _ in range(train_cfg.epochs):
         for _ in range(data.numel() // buffer.batch_size):
@@ -175,7 +175,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     device = cfg.device
     torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, device)
+    actor = make_actor(env, cfg.model, device, compile=env.base_env.step_compiled)
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)

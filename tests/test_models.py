@@ -251,3 +251,28 @@ def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(c
     torch.testing.assert_close(barred_logits, expected)
     with pytest.raises(ValueError, match="env.last_move"):
         make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")
+
+
+def test_the_compiled_residual_actor_gives_the_eager_logits_and_moves(cfg_of):
+    """make_actor(compile=True), as training builds it: the calls without gradient (the
+    rollout) through torch.compile give the eager actor's logits (float32 tolerance) and
+    the same prior moves and actions, step after step; a call with gradient runs eagerly
+    and records one; the parameters have the same names, so checkpoints do not care."""
+    cfg = cfg_of("recipe=covrl")
+    env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, last_move=True, seed=0, compile=False)
+    torch.manual_seed(0)
+    compiled, eager = (make_actor(env, cfg.model, "cpu", compile=c) for c in (True, False))
+    assert compiled.state_dict().keys() == eager.state_dict().keys()
+    eager.load_state_dict(compiled.state_dict())
+    residual = next(m for m in compiled.modules() if isinstance(m, ResidualLogits))
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(40):
+            out, expected = compiled(td.clone()), eager(td.clone())
+            torch.testing.assert_close(out["agents", "logits"], expected["agents", "logits"])
+            for key in (PRIOR_ACTION, ("agents", "action")):
+                assert torch.equal(out[key], expected[key])
+            td = env.step(out)["next"]
+    assert residual.rollout.fn is residual.rollout.compiled  # it compiled, no fallback
+    assert residual(td.clone())["agents", "logits"].requires_grad

@@ -7,6 +7,9 @@ Whichever is asked, a missing compiler or a failed compilation falls back to the
 with one log line; nothing fails for want of a compiler. The first call of each shape
 compiles and says how long it took; inductor keeps the result in its on-disk cache, so a
 later process with the same shape loads it in 2-3 s (``docs/performance.md``).
+:class:`Compiled` does that timing and falling back for any function: the step, and in
+training the residual actor's logits (:class:`covrl.models.ResidualLogits`), which are
+compiled where the training env's step is.
 """
 
 from __future__ import annotations
@@ -70,36 +73,45 @@ def choose_step(compile, num_envs: int, device: torch.device, **compile_kwargs):
     if reason is not None:
         announce(f"running the step eagerly: torch.compile cannot run on {device} ({reason})")
         return dynamics.step
-    return CompiledStep(**compile_kwargs)
+    return Compiled(dynamics.step, dynamics.compiled_step(**compile_kwargs), "the step",
+                    step_shape)
 
 
-class CompiledStep:
-    """:func:`dynamics.compiled_step`, which times the first call of each state shape (the
-    compilation) and falls back to :func:`dynamics.step` if compiling fails."""
+def step_shape(state: dynamics.CoverageState, action: torch.Tensor,
+               p: dynamics.CoverageParams) -> str:
+    b, n, h, w = state.awareness.shape
+    return f"B={b}, N={n}, {w}x{h}"
 
-    def __init__(self, **compile_kwargs):
-        self.compiled = dynamics.compiled_step(**compile_kwargs)
-        self.fn = self.compiled
-        self.shapes: set[torch.Size] = set()
 
-    def __call__(self, state: dynamics.CoverageState, action: torch.Tensor,
-                 p: dynamics.CoverageParams):
-        shape = state.awareness.shape
-        if shape in self.shapes or self.fn is not self.compiled:
-            return self.fn(state, action, p)
+class Compiled:
+    """``compiled``, a ``torch.compile`` of ``fn`` (``what`` it is), which times the first
+    call of each input shape (the compilation; ``shape(*args)`` names the shape) and falls
+    back to ``fn`` for good if compiling fails. The env's step is one; the actor's logits in
+    the rollouts another (:mod:`covrl.models`)."""
+
+    def __init__(self, fn, compiled, what: str, shape):
+        self.eager, self.compiled, self.what, self.shape = fn, compiled, what, shape
+        self.fn = compiled
+        self.shapes: set[str] = set()
+
+    def __call__(self, *args):
+        if self.fn is not self.compiled:
+            return self.fn(*args)
+        shape = self.shape(*args)
+        if shape in self.shapes:
+            return self.fn(*args)
         start = time.perf_counter()
         try:
-            out = self.compiled(state, action, p)
+            out = self.compiled(*args)
         except Exception as error:  # a compiler's failure has many types; eager re-raises a bug
             first_line = str(error).strip().splitlines()[0] if str(error).strip() else ""
-            announce(f"compiling the step failed ({type(error).__name__}: {first_line}); "
+            announce(f"compiling {self.what} failed ({type(error).__name__}: {first_line}); "
                      f"running it eagerly")
-            self.fn = dynamics.step
-            return self.fn(state, action, p)
+            self.fn = self.eager
+            return self.fn(*args)
         self.shapes.add(shape)
         seconds = time.perf_counter() - start
         if seconds >= QUIET_SECONDS:  # else dynamo had this graph already, in this process
-            b, n, h, w = shape
-            announce(f"compiled the step for B={b}, N={n}, {w}x{h} in {seconds:.1f} s (once "
-                     f"per shape; inductor's disk cache makes later runs 2-3 s)")
+            announce(f"compiled {self.what} for {shape} in {seconds:.1f} s (once per shape; "
+                     f"inductor's disk cache makes later runs 2-3 s)")
         return out

@@ -85,7 +85,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     def step_compiled(self) -> bool:
         """Whether the step runs through ``torch.compile`` (False after a fallback)."""
         fn = self._step_fn
-        return isinstance(fn, compiled.CompiledStep) and fn.fn is fn.compiled
+        return isinstance(fn, compiled.Compiled) and fn.fn is fn.compiled
 
     def compile(self, **kwargs) -> CoverageEnv:
         """Run the pure :func:`dynamics.step` through ``torch.compile``; ``kwargs`` go to it.

@@ -6,7 +6,10 @@ zeroed pages. The threshold rises by itself to the largest block freed so far, b
 :data:`MMAP_THRESHOLD_MAX`, so only maps of at least that size pay on every step; for them
 :func:`keep_freed_memory` turns ``mmap`` off for the heap and raises the trim threshold, which
 keeps those pages mapped. Freed memory then stays with the process, which raises its peak
-resident memory, so smaller runs (training at ``B = 10``) are better left to glibc.
+resident memory a little. Training tunes at any ``B`` (:func:`covrl.runs.start`): its update
+copies blocks of tens of MB (minibatches, the value passes' inputs) that glibc would otherwise
+map and unmap each time, 12-18% of a paper-recipe iteration at ``B = 10``
+(``docs/performance.md``, "Memory"); a small evaluation is left to glibc.
 ``benchmarks/env_throughput.py`` measures the gain (it sets ``COVRL_NO_MALLOC_TUNING=1`` in a
 child process to get the untuned baseline). A no-op off glibc.
 """

@@ -77,7 +77,7 @@ def test_a_failed_compilation_falls_back_to_the_eager_step(monkeypatch, caplog):
 def test_the_first_call_says_how_long_it_compiled(caplog):
     """Through logging where the application configured it (pytest's caplog does)."""
     torch._dynamo.reset()  # a graph another test compiled would make the first call instant
-    step = compiled.CompiledStep()
+    step = compiled.choose_step(True, 2, torch.device("cpu"))
     env = CoverageEnv(num_envs=2, seed=0, **SMALL)
     env.reset()
     action = torch.zeros(2, 3, dtype=torch.long)

@@ -1,4 +1,6 @@
-"""The malloc tuning is made only where a step's maps are large enough to need it."""
+"""The malloc tuning is made in training, and in evaluations whose maps need it."""
+
+from omegaconf import OmegaConf
 
 from covrl import runs
 from covrl.envs import malloc
@@ -16,9 +18,12 @@ def test_only_maps_over_glibcs_mmap_ceiling_are_tuned(monkeypatch):
     assert malloc.keep_freed_memory(None) and len(calls) == 2
 
 
-def test_entry_points_tune_for_their_largest_batch(monkeypatch, cfg_of):
+def test_training_tunes_and_evaluations_where_their_maps_need_it(monkeypatch, cfg_of):
     sizes = []
-    monkeypatch.setattr(runs, "keep_freed_memory", sizes.append)
-    runs.start(cfg_of())  # training at B = 10, evaluation at 10 episodes
+    monkeypatch.setattr(runs, "keep_freed_memory", lambda size=None: sizes.append(size))
+    runs.start(cfg_of())  # training, at any B
     runs.start(cfg_of("train.num_envs=2048", "train.episodes=2048"))
-    assert sizes == [malloc.map_bytes(10, 4, (30, 30)), malloc.map_bytes(2048, 4, (30, 30))]
+    baseline = OmegaConf.create({"env": {"n_agents": 4, "grid_size": [30, 30]},
+                                 "eval": {"episodes": 10}, "threads": None})
+    runs.start(baseline)  # covrl-baseline's config: an env and an evaluation
+    assert sizes == [None, None, malloc.map_bytes(10, 4, (30, 30))]
