@@ -8,7 +8,7 @@ For each grid, number of agents N and batch size B it times, per step of all B e
   with the default ``compile="auto"`` / ``compile=False`` / ``compile=True``;
 - ``collector``: the training's collector (:func:`covrl.train.make_collector`) with a random
   policy on the compiled env, keeping what training keeps (the maps the paper's actor does not
-  read, ``z`` and ``awareness``, excluded as :func:`covrl.train.make_train_env` does);
+  read, ``z`` and ``awareness``, not written, as in :func:`covrl.train.make_train_env`);
 - ``reference``: :class:`covrl.envs.reference.ReferenceCoverage`, Python loops over envs and
   agents. Its cost is linear in B, so it is timed at B <= 4 and extrapolated to B;
 - ``floor``: one ``torch`` copy of as many bytes as a step must at least read and write (the
@@ -41,7 +41,6 @@ import time
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.envs import ExcludeTransform, TransformedEnv
 
 from covrl.envs import CoverageEnv, dynamics
 from covrl.envs.malloc import keep_freed_memory
@@ -111,16 +110,15 @@ class RandomMoves(nn.Module):
 
 
 def collector_batches(env: CoverageEnv, batch: int):
-    """``(next batch, steps per batch)`` of the training's collector on ``env``, keeping the
-    keys training keeps, with a random policy."""
+    """``(next batch, steps per batch)`` of the training's collector on ``env`` (which writes
+    the maps training keeps), with a random policy."""
     w, h = env.params.grid_size
     # the observation, in the step's input and its "next", per step of B envs
     bytes_per_step = 4 * batch * env.n_agents * (h * w + 2) * 2
     steps = max(1, min(COLLECTOR_STEPS, COLLECTOR_BYTES // bytes_per_step))
-    kept = TransformedEnv(env, ExcludeTransform(("agents", "z"), ("agents", "awareness")))
     policy = TensorDictModule(RandomMoves(), in_keys=[("agents", "position")],
                               out_keys=[("agents", "action")])
-    collector = make_collector(kept, policy, batch * steps, -1, env.device)
+    collector = make_collector(env, policy, batch * steps, -1, env.device)
     batches = iter(collector)
     next(batches)  # the first batch includes the reset and the buffers' allocation
     return (lambda: next(batches)), steps, collector
@@ -170,7 +168,8 @@ def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
     if "env compiled" in paths:
         calls["env compiled"] = (EnvStep(compiled, actions), 1)
     if "collector" in paths:
-        fn, steps, collector = collector_batches(compiled, batch)
+        kept = CoverageEnv(**config, compile=True, maps=("observation",))
+        fn, steps, collector = collector_batches(kept, batch)
         calls["collector"] = (fn, steps)
     if "reference" in paths:
         calls["reference"] = reference_call(eager, actions, batch)

@@ -32,7 +32,7 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
-from covrl.models import OnInputs, make_actor, make_critic, make_loss
+from covrl.models import OnInputs, RolloutPolicy, make_actor, make_critic, make_loss
 from covrl.runs import start
 from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
 
@@ -53,13 +53,14 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
     """Seconds of ``iterations`` training iterations after a warm-up one."""
     torch.manual_seed(0)
     env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, "cpu", compile=env.base_env.step_compiled)
+    actor = make_actor(env, cfg.model, "cpu")
     critic = make_critic(env, cfg.model, cfg.algo, "cpu")
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
     buffer = make_buffer(batch, cfg.train, "cpu")
-    collector = make_collector(env, actor, batch, batch * (iterations + 1), "cpu")
+    policy = RolloutPolicy(actor, compile=env.step_compiled)
+    collector = make_collector(env, policy, batch, batch * (iterations + 1), "cpu")
     seconds, tick = 0.0, time.perf_counter()
     for i, data in enumerate(collector):
         ppo_update(loss_module, optim, buffer, data, cfg.train)
@@ -75,7 +76,7 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
 def env_floor(env, steps: int) -> float:
     """Seconds of ``steps`` steps of the training env with random actions, no policy."""
     td = env.reset()
-    b, n = env.batch_size[0], env.base_env.n_agents
+    b, n = env.batch_size[0], env.n_agents
     actions = torch.randint(0, 5, (16, b, n))
     start = time.perf_counter()
     for t in range(steps):
@@ -128,7 +129,7 @@ def measure(recipe: str, n_agents: int, iterations: int, overrides: list[str]) -
         "net floor fps": frames / net_s,
         "train / floors": train_s / (env_s + net_s),
         "500 episodes (min)": train_s / frames * 500 * cfg.env.max_steps / 60,
-        "compiled": env.base_env.step_compiled,
+        "compiled": env.step_compiled,
     }
 
 

@@ -22,6 +22,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torch.distributions import Categorical
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import MaskedCategorical, PopArtValueNorm, ProbabilisticActor, ValueOperator
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
@@ -36,6 +37,8 @@ ACTION = ("agents", "action")
 ALIVE = ("agents", "alive")
 PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
 LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move
+# eq. (8) times train.reward_scale, what GAE reads (covrl.train.ppo_update writes it)
+LEARNING_REWARD = ("agents", "learning_reward")
 BAR = 1e4  # taken off a barred move's logit: never its argmax, sampled with p < e^-1000
 
 
@@ -135,15 +138,20 @@ class AgentMLP(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         lead, (n, f) = x.shape[:-2], x.shape[-2:]
         x = x.reshape(-1, n, f)  # [L, N, F]
-        # [1, L, N*F]: one input for every agent's MLP; or [N, L, F]: each agent its own
-        h = x.flatten(1).unsqueeze(0) if self.centralized else x.transpose(0, 1)
-        if self.weights[0].shape[0] == 1 and h.shape[0] > 1:
-            h = h.reshape(1, -1, f)  # one shared MLP: all agents in one matmul
+        shared = self.weights[0].shape[0] == 1
+        if self.centralized:
+            h = x.flatten(1).unsqueeze(0)  # [1, L, N*F]: one input for every agent's MLP
+        elif shared:
+            h = x.reshape(1, -1, f)  # [1, L*N, F]: all agents in one matmul, with no copy
+        else:
+            h = x.transpose(0, 1)  # [N, L, F]: each agent its own
         for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = torch.baddbmm(b, h, w) if h.shape[0] == w.shape[0] else torch.matmul(h, w) + b
             if k < len(self.weights) - 1:
                 h = self.activation(h)
-        h = h.reshape(-1, x.shape[0], h.shape[-1]).transpose(0, 1)  # [L, N or 1, out]
+        if shared and not self.centralized:
+            return h.reshape(*lead, n, h.shape[-1])
+        h = h.transpose(0, 1)  # [L, N or 1, out]
         return h.expand(-1, self.n_agents, -1).reshape(*lead, self.n_agents, h.shape[-1])
 
 
@@ -184,16 +192,10 @@ class ResidualLogits(TensorDictModuleBase):
     With ``no_reversal`` an agent may not undo its previous move (``("agents", "last_move")``,
     its own) unless the prior's move undoes it too: that move's logit loses ``BAR``. A
     deterministic residual can otherwise fall into a two-step cycle, leaving the prior where
-    the prior would go on and returning where it agrees with it.
-
-    With ``compile`` the calls that record no gradient (the rollouts, the evaluation) run
-    :meth:`outputs` through ``torch.compile``, one graph per batch shape: some 40 small tensor
-    operations of the prior and the residual terms at every step, which cost as much as the
-    network at the training's B = 10 (``docs/performance.md``). The loss's calls run it as
-    is, so no backward is compiled; the outputs are the same either way."""
+    the prior would go on and returning where it agrees with it."""
 
     def __init__(self, logits: TensorDictModule, prior: TensorDictModuleBase, bonus: float,
-                 no_reversal: bool = False, compile: bool = False):
+                 no_reversal: bool = False):
         super().__init__()
         self.logits, self.prior, self.bonus, self.no_reversal = logits, prior, bonus, no_reversal
         # the prior reads which agents work where the env says so (ALIVE, always from CoverageEnv)
@@ -201,8 +203,6 @@ class ResidualLogits(TensorDictModuleBase):
                                            *([LAST_MOVE] if no_reversal else [])]))
         self.out_keys = [*logits.out_keys, PRIOR_ACTION]
         self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
-        self.rollout = (Compiled(self.outputs, torch.compile(self.outputs, dynamic=False),
-                                 "the actor's logits", batch_shape) if compile else None)
 
     def outputs(self, td: TensorDictBase) -> TensorDictBase:
         """The logits and the prior's move of ``td``, which holds :attr:`in_keys` only."""
@@ -219,20 +219,13 @@ class ResidualLogits(TensorDictModuleBase):
         return td.empty().set(key, logits).set(PRIOR_ACTION, move)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        inputs = td.select(*self.in_keys, strict=False)
-        compiled = self.rollout is not None and not torch.is_grad_enabled()
-        return td.update((self.rollout if compiled else self.outputs)(inputs))
+        return td.update(self.outputs(td.select(*self.in_keys, strict=False)))
 
 
-def batch_shape(td: TensorDictBase) -> str:
-    return f"B={', '.join(map(str, td.batch_size))}"
-
-
-def make_actor(env, model_cfg, device, compile: bool = False) -> ProbabilisticActor:
+def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     """Section IV: hidden layers of ``num_cells`` then 5 logits, a categorical over eq. (6)
     (masked by the shield where the env has one). Deterministic exploration (evaluation)
-    takes the most likely allowed action. ``compile``: a residual actor's logits run through
-    ``torch.compile`` where no gradient is recorded (:class:`ResidualLogits`)."""
+    takes the most likely allowed action. Rollouts run it as :class:`RolloutPolicy`."""
     n_actions = env.full_action_spec_unbatched[ACTION].space.n
     in_keys = _inputs(env, model_cfg)[0]
     logits = TensorDictModule(_network(env, model_cfg, n_actions, False, device),
@@ -249,7 +242,7 @@ def make_actor(env, model_cfg, device, compile: bool = False) -> ProbabilisticAc
             raise ValueError("model.no_reversal=true is not allowed without env.last_move=true "
                              "(the rule reads each agent's previous move)")
         logits = ResidualLogits(logits, BASELINES[model_cfg.prior](env),
-                                model_cfg.prior_logit, no_reversal, compile)
+                                model_cfg.prior_logit, no_reversal)
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,
@@ -259,6 +252,58 @@ def make_actor(env, model_cfg, device, compile: bool = False) -> ProbabilisticAc
         distribution_class=MaskedCategorical if masked else Categorical,
         return_log_prob=True,
     )
+
+
+class RolloutPolicy(TensorDictModuleBase):
+    """What ``actor`` (:func:`make_actor`) does in a rollout, with no gradient: its logits (and
+    a residual actor's prior move), then a move drawn from its categorical (masked by the
+    shield where the actor is) under RANDOM exploration, its most likely move otherwise, and
+    that move's log-probability, under the keys the actor writes; the actor's parameters.
+
+    ``ProbabilisticActor`` builds a distribution object and walks its tensordicts at every
+    call, which at the training's B = 10 costs more than its network (``docs/performance.md``).
+    Here one function gives the logits, their normalisation and the probabilities, as
+    ``torch.distributions.Categorical`` computes them; with ``compile`` it runs through
+    ``torch.compile`` (one graph per batch shape, :class:`~covrl.envs.compiled.Compiled`).
+    The draw stays outside it: ``torch.multinomial`` on torch's default generator, the call
+    the actor's distribution makes, so the eager policy draws the actor's very moves. The loss
+    still runs ``actor``, whose ratio to these log-probabilities starts at 1."""
+
+    def __init__(self, actor: ProbabilisticActor, compile: bool = False):
+        super().__init__()
+        self.logits, sampler = actor[0], actor[1]
+        self.masked = MASK in actor.in_keys
+        self.in_keys = actor.in_keys
+        self.out_keys = [*self.logits.out_keys, ACTION, sampler.log_prob_key]
+        self.default_interaction = sampler.default_interaction_type
+        self.scores = (Compiled(self.probabilities, torch.compile(self.probabilities,
+                                                                  dynamic=False),
+                                "the rollout policy", batch_shape)
+                       if compile else self.probabilities)
+
+    def probabilities(self, td: TensorDictBase):
+        """The logits module's outputs, the normalised (masked) logits and their softmax."""
+        out = self.logits(td.copy()).select(*self.logits.out_keys)
+        logits = out.get(self.logits.out_keys[0])
+        if self.masked:
+            logits = logits.masked_fill(~td.get(MASK), float("-inf"))
+        normalised = logits - logits.logsumexp(-1, keepdim=True)
+        return out, normalised, normalised.softmax(-1)
+
+    @torch.no_grad()
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        out, normalised, probs = self.scores(td.select(*self.in_keys))
+        if (exploration_type() or self.default_interaction) is ExplorationType.RANDOM:
+            flat = probs.reshape(-1, probs.shape[-1])
+            action = torch.multinomial(flat, 1, True).reshape(probs.shape[:-1])
+        else:  # the distribution's mode, as the actor's deterministic sample
+            action = probs.argmax(-1)
+        log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        return td.update(out).set(ACTION, action).set(self.out_keys[-1], log_prob)
+
+
+def batch_shape(td: TensorDictBase) -> str:
+    return f"B={', '.join(map(str, td.batch_size))}"
 
 
 def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
@@ -300,7 +345,7 @@ def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
         normalize_advantage=True,
     )
     loss.set_keys(
-        reward=("agents", "reward"),
+        reward=LEARNING_REWARD,
         action=ACTION,
         sample_log_prob=("agents", "action_log_prob"),
         value=("agents", "state_value"),

@@ -18,7 +18,6 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
-from torchrl.envs import Compose, ExcludeTransform, RewardScaling, RewardSum, TransformedEnv
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
@@ -27,40 +26,44 @@ from covrl import warm_start
 from covrl.checkpoint import TrainingCheckpoint
 from covrl.config import CONF_DIR, env_kwargs, validate
 from covrl.envs import CoverageEnv
+from covrl.envs.coverage import MAPS
 from covrl.envs.dynamics import REWARD_TERMS
 from covrl.evaluate import evaluate
 from covrl.interrupt import StopRequest
 from covrl.metrics import connectivity_score
-from covrl.models import make_actor, make_critic, make_loss, prior_cross_entropy
+from covrl.models import (
+    LEARNING_REWARD,
+    RolloutPolicy,
+    make_actor,
+    make_critic,
+    make_loss,
+    prior_cross_entropy,
+)
 from covrl.runs import run_once, start
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
-MAPS = ("observation", "z", "awareness")  # the env's per-cell outputs under "agents"
+REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
 
 
-def make_train_env(cfg) -> TransformedEnv:
-    """The training env: raw episode reward summed for the logs, then scaled for learning.
-    Maps the learner does not read are not kept in the rollouts (the logs read ``mean_z``).
-    ``env.compile=auto`` compiles the step at any batch size here: a training run steps the
-    same shape ``episodes * max_steps / num_envs`` times (25,000 for the paper), so the
-    seconds of compiling always pay."""
+def make_train_env(cfg) -> CoverageEnv:
+    """The training env, with no transforms (each costs a pass over the step's tensordict at
+    every step): the maps the model does not read are not written (the logs read ``mean_z``),
+    the episode reward is summed from the batch and the reward scaled for GAE in
+    :func:`ppo_update`. ``env.compile=auto`` compiles the step at any batch size here: a
+    training run steps the same shape ``episodes * max_steps / num_envs`` times (25,000 for
+    the paper), so the seconds of compiling always pay."""
     compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
-    base = CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
+    return CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
+                       maps=[k for k in MAPS if k in cfg.model.inputs],
                        **env_kwargs(cfg.env, compile=compile_choice))
-    reward = ("agents", "reward")
-    unread = [k for k in MAPS if k not in cfg.model.inputs]
-    return TransformedEnv(base, Compose(
-        ExcludeTransform(*[("agents", k) for k in unread]),
-        RewardSum(in_keys=[reward], out_keys=[("agents", "episode_reward")]),
-        RewardScaling(loc=0.0, scale=cfg.train.reward_scale, in_keys=[reward]),
-    ))
 
 
 def episode_metrics(data: TensorDictBase) -> dict[str, float]:
-    """What one iteration's episodes did: ``data`` is ``[num_envs, max_steps]``."""
+    """What one iteration's episodes did: ``data`` is ``[num_envs, max_steps]``, one episode
+    of each env."""
     nxt = data["next"]
     n_agents = nxt["agents"].shape[-1]
-    reward = nxt["agents", "episode_reward"][:, -1, :, 0].mean(0)  # [N], raw scale
+    reward = data.get(REWARD).sum(1)[..., 0].mean(0)  # [N], each agent's episode reward
     metrics = {f"episode_reward/agent_{i}": float(r) for i, r in enumerate(reward)}
     metrics["episode_reward/mean"] = float(reward.mean())
     for term in REWARD_TERMS:
@@ -75,13 +78,15 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
     return metrics
 
 
-def make_collector(env, actor, frames_per_batch: int, total_frames: int, device) -> Collector:
+def make_collector(env, policy, frames_per_batch: int, total_frames: int, device) -> Collector:
     """One episode of every env per batch. ``return_same_td``: the loop copies each batch
     into the buffer before the next is collected, so the collector's copy of its whole batch
-    every iteration (one more rollout in memory, ~20% of collection time) is not needed."""
-    return Collector(env, actor, frames_per_batch=frames_per_batch, total_frames=total_frames,
+    every iteration (one more rollout in memory, ~20% of collection time) is not needed.
+    ``track_traj_ids=False``: GAE finds the episodes' ends by their done flags, and nothing
+    reads the trajectory ids the collector would update at every step."""
+    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
                      device=device, storing_device=device, return_same_td=True,
-                     auto_register_policy_transforms=False)
+                     track_traj_ids=False, auto_register_policy_transforms=False)
 
 
 def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuffer:
@@ -115,6 +120,7 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     pull = actor_learns and train_cfg.prior_coef > 0
     if pull:
         terms = (*terms, "loss_prior")
+    data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
     with torch.no_grad():
         loss_module.value_estimator(data, params=loss_module.critic_network_params,
                                     target_params=loss_module.target_critic_network_params)
@@ -175,11 +181,12 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     device = cfg.device
     torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, device, compile=env.base_env.step_compiled)
+    actor = make_actor(env, cfg.model, device)
+    policy = RolloutPolicy(actor, compile=env.step_compiled)  # the actor, for rollouts
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
-    checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env.base_env,
+    checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env,
                                     actor, loss_module, optim)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
@@ -189,7 +196,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = cfg.train.episodes * cfg.env.max_steps
-    collector = make_collector(env, actor, frames_per_batch,
+    collector = make_collector(env, policy, frames_per_batch,
                                max(total_frames - frames, frames_per_batch), device)
     buffer = make_buffer(frames_per_batch, cfg.train, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
@@ -226,7 +233,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
             flush()
         stop.end()
 
-    result = evaluate(actor.eval(), cfg.env, cfg.eval, device, run_dir)
+    result = evaluate(policy, cfg.env, cfg.eval, device, run_dir)
     return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}
 
 

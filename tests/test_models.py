@@ -11,6 +11,7 @@ from covrl.models import (
     PRIOR_ACTION,
     AgentMLP,
     ResidualLogits,
+    RolloutPolicy,
     make_actor,
     make_critic,
     make_loss,
@@ -253,26 +254,41 @@ def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(c
         make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")
 
 
-def test_the_compiled_residual_actor_gives_the_eager_logits_and_moves(cfg_of):
-    """make_actor(compile=True), as training builds it: the calls without gradient (the
-    rollout) through torch.compile give the eager actor's logits (float32 tolerance) and
-    the same prior moves and actions, step after step; a call with gradient runs eagerly
-    and records one; the parameters have the same names, so checkpoints do not care."""
-    cfg = cfg_of("recipe=covrl")
+@pytest.mark.parametrize("recipe", ["covrl", "paper"])
+def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
+    """RolloutPolicy, as training collects with it: eager, it writes the actor's logits, prior
+    moves and, from the same generator state, the very moves the actor's distribution draws,
+    with their log-probabilities; compiled, the same to float32 tolerance and the same moves
+    (drawn and most likely), step after step, with the actor's parameters."""
+    cfg = cfg_of(f"recipe={recipe}")
+    masked = recipe == "covrl"
     env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
-                      comm_range=4.0, shield=True, last_move=True, seed=0, compile=False)
+                      comm_range=4.0, shield=masked, last_move=masked, seed=0, compile=False)
     torch.manual_seed(0)
-    compiled, eager = (make_actor(env, cfg.model, "cpu", compile=c) for c in (True, False))
-    assert compiled.state_dict().keys() == eager.state_dict().keys()
-    eager.load_state_dict(compiled.state_dict())
-    residual = next(m for m in compiled.modules() if isinstance(m, ResidualLogits))
+    actor = make_actor(env, cfg.model, "cpu")
+    eager, compiled = RolloutPolicy(actor), RolloutPolicy(actor, compile=True)
+    assert {p.data_ptr() for p in compiled.parameters()} == {p.data_ptr()
+                                                              for p in actor.parameters()}
+    keys = list(actor.out_keys)
+    assert sorted(eager.out_keys) == sorted(keys)
     td = env.reset()
-    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(40):
-            out, expected = compiled(td.clone()), eager(td.clone())
-            torch.testing.assert_close(out["agents", "logits"], expected["agents", "logits"])
-            for key in (PRIOR_ACTION, ("agents", "action")):
-                assert torch.equal(out[key], expected[key])
-            td = env.step(out)["next"]
-    assert residual.rollout.fn is residual.rollout.compiled  # it compiled, no fallback
-    assert residual(td.clone())["agents", "logits"].requires_grad
+    for mode in (ExplorationType.RANDOM, ExplorationType.DETERMINISTIC):
+        with set_exploration_type(mode):
+            for t in range(30):
+                outs = []
+                for policy in (actor, eager, compiled):
+                    torch.manual_seed(t)
+                    with torch.no_grad():
+                        outs.append(policy(td.clone()))
+                expected = outs[0]
+                for out in outs[1:]:
+                    for key in keys:
+                        if out[key].is_floating_point():
+                            torch.testing.assert_close(out[key], expected[key])
+                        else:
+                            assert torch.equal(out[key], expected[key]), (mode, t, key)
+                if masked:  # only allowed moves
+                    assert expected["agents", "action_mask"].gather(
+                        -1, expected["agents", "action"].unsqueeze(-1)).all()
+                td = env.step(outs[2])["next"]
+    assert compiled.scores.fn is compiled.scores.compiled  # it compiled, no fallback

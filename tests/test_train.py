@@ -172,11 +172,38 @@ def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
     assert batches[0] is batches[1] and not torch.equal(positions[0], positions[1])
 
 
+def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
+    """``train.reward_scale`` scales what GAE reads, not the batch's rewards: the logged
+    episode reward is each agent's raw eq. (8) summed over its episode, after the update."""
+    from covrl.models import make_critic, make_loss
+    from covrl.train import episode_metrics, make_buffer, make_collector, ppo_update
+
+    cfg = tiny_cfg("train.reward_scale=0.25")
+    env = make_train_env(cfg)
+    actor = make_actor(env, cfg.model, "cpu")
+    loss = make_loss(actor, make_critic(env, cfg.model, cfg.algo, "cpu"), env, cfg.algo,
+                     cfg.train, "cpu")
+    frames = cfg.train.num_envs * cfg.env.max_steps
+    collector = make_collector(env, actor, frames, frames, "cpu")
+    data = next(iter(collector))
+    collector.shutdown()
+    raw = data["next", "agents", "reward"].clone()
+    ppo_update(loss, torch.optim.Adam(loss.parameters()), make_buffer(frames, cfg.train, "cpu"),
+               data, cfg.train)
+    assert torch.equal(data["next", "agents", "reward"], raw)
+    assert torch.equal(data["next", "agents", "learning_reward"], raw * 0.25)
+    per_agent = raw[..., 0].sum(1).mean(0)  # [N]: each env's one episode, then the mean
+    metrics = episode_metrics(data)
+    for i, value in enumerate(per_agent.tolist()):
+        assert metrics[f"episode_reward/agent_{i}"] == pytest.approx(value, rel=1e-6)
+    assert abs(metrics["episode_reward/mean"]) > 1  # raw: the paper's terms are tens a step
+
+
 def test_training_compiles_its_env_under_auto(tiny_cfg):
     from covrl.train import make_train_env
 
-    assert make_train_env(tiny_cfg("env.compile=auto")).base_env.step_compiled
-    assert not make_train_env(tiny_cfg("env.compile=false")).base_env.step_compiled
+    assert make_train_env(tiny_cfg("env.compile=auto")).step_compiled
+    assert not make_train_env(tiny_cfg("env.compile=false")).step_compiled
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])

@@ -13,6 +13,8 @@ from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 
 # per agent, when asked for
 OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view", "last_move")
+# per agent and cell: all by default; `maps=` keeps fewer (a learner, the maps its model reads)
+MAPS = ("observation", "z", "awareness")
 
 
 def working_agents(td: TensorDictBase) -> torch.Tensor:
@@ -60,13 +62,20 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     (``view_radius > 0``), ``("agents", "coarse_view")`` (``coarse_size > 0``) and
     ``("agents", "last_move") [B, N]`` (``last_move=True``: the move each agent was given on
     the previous step, hold after a reset; the step's input handed back, not simulator state).
+    ``maps`` names the per-cell outputs written (default all of :data:`MAPS`): a rollout
+    stores every key at every step, so a learner keeps only the maps its model reads.
     """
 
     batch_locked = True
 
-    def __init__(self, num_envs: int = 1, *, device="cpu", seed: int | None = None, **params):
+    def __init__(self, num_envs: int = 1, *, device="cpu", seed: int | None = None,
+                 maps=MAPS, **params):
         if num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} is not allowed: num_envs must be >= 1")
+        if isinstance(maps, str) or not set(maps) <= set(MAPS):
+            raise ValueError(f"maps={maps!r} is not allowed: maps must be a sequence of names "
+                             f"from {MAPS}")
+        self.maps = tuple(maps)
         self.params = CoverageParams(**params)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self._step_fn = dynamics.step
@@ -131,16 +140,19 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         if p.last_move:
             options["last_move"] = Categorical(5, shape=agents, dtype=torch.int64,
                                                device=self.device)
+        maps = {
+            "observation": Unbounded((*agents, 2 + w * h), device=self.device),
+            "z": Bounded(low=0.0, high=1.0, shape=(*agents, h, w), device=self.device),
+            "awareness": Unbounded((*agents, h, w), device=self.device),
+        }
         self.observation_spec = Composite(
             agents=Composite(
                 **options,
-                observation=Unbounded((*agents, 2 + w * h), device=self.device),
-                z=Bounded(low=0.0, high=1.0, shape=(*agents, h, w), device=self.device),
+                **{k: maps[k] for k in self.maps},
                 mean_z=Bounded(low=0.0, high=1.0, shape=(*agents, 1), device=self.device),
                 position=Bounded(low=torch.zeros(*agents, 2, dtype=torch.long),
                                  high=torch.tensor((w - 1, h - 1)).expand(*agents, 2),
                                  shape=(*agents, 2), dtype=torch.int64, device=self.device),
-                awareness=Unbounded((*agents, h, w), device=self.device),
                 collided=Binary(n=1, shape=(*agents, 1), dtype=torch.bool, device=self.device),
                 alive=Binary(n=1, shape=(*agents, 1), dtype=torch.bool, device=self.device),
                 info=Composite({k: Unbounded((*agents, 1), device=self.device)
@@ -266,12 +278,11 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         B = 64) checks nothing."""
         b, n = self.batch_size[0], self.n_agents
         unsafe, device = TensorDict._new_unsafe, self.device
+        maps = {"observation": out["observation"], "z": out["z"], "awareness": state.awareness}
         agents = {
-            "observation": out["observation"],
-            "z": out["z"],
+            **{k: maps[k] for k in self.maps},
             "mean_z": out["mean_z"].unsqueeze(-1),
             "position": state.position,
-            "awareness": state.awareness,
             "collided": out["collided"].unsqueeze(-1),
             "alive": out["alive"].unsqueeze(-1),
             "info": unsafe({k: out[k].unsqueeze(-1) for k in REWARD_TERMS}, batch_size=(b, n),

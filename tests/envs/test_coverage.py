@@ -21,6 +21,27 @@ def test_check_env_specs(n_agents, num_envs):
     check_env_specs(env)
 
 
+@pytest.mark.parametrize("maps", [(), ("observation",), ("awareness", "z")])
+def test_an_env_writing_fewer_maps_has_their_specs_and_the_same_numbers(maps):
+    """``maps`` drops per-cell outputs from the specs and the step; what is left is what the
+    env with every map gives, step for step."""
+    full = CoverageEnv(num_envs=3, n_agents=3, max_steps=7, seed=1, **SMALL)
+    fewer = CoverageEnv(num_envs=3, n_agents=3, max_steps=7, seed=1, maps=maps, **SMALL)
+    check_env_specs(CoverageEnv(num_envs=3, n_agents=3, max_steps=7, maps=maps, **SMALL))
+    dropped = {("agents", k) for k in ("observation", "z", "awareness") if k not in maps}
+    assert not dropped & set(fewer.observation_spec.keys(True, True))
+    td_full, td_fewer = full.reset(), fewer.reset()
+    for t in range(10):  # past a reset
+        action = torch.randint(0, 5, (3, 3), generator=torch.Generator().manual_seed(t))
+        td_full = full.step_and_maybe_reset(td_full.set(("agents", "action"), action))[0]
+        td_fewer = fewer.step_and_maybe_reset(td_fewer.set(("agents", "action"), action))[0]
+        keys = set(td_fewer.keys(True, True))
+        assert keys == set(td_full.keys(True, True)) - dropped - {("next", *k) for k in dropped}
+        for key in keys:
+            assert torch.equal(td_fewer[key], td_full[key]), key
+        td_full, td_fewer = step_mdp(td_full), step_mdp(td_fewer)
+
+
 def test_keys_shapes_and_dtypes():
     env = CoverageEnv(num_envs=3, n_agents=4, grid_size=(7, 5), seed=0)
     td = env.rand_step(env.reset())
@@ -158,6 +179,8 @@ BAD = [
     (dict(comm_range=0.5, n_agents=2), "comm_range"),
     (dict(num_envs=0), "num_envs"),
     (dict(h_D=-1.0), "h_D"),
+    (dict(maps=("observation", "zeta")), "maps"),
+    (dict(maps="observation"), "maps"),
 ]
 
 
