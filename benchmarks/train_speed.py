@@ -5,8 +5,8 @@ For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a fe
 of the training loop (``covrl.train``'s collector, GAE and PPO update, after one warm-up
 iteration) and, in the same run, two floors:
 
-- **env floor**: the training's env alone (same B, same compiled-or-not step, same
-  transforms), stepped as many times with random actions, no policy;
+- **env floor**: the training's env alone (``covrl.train.make_train_env``: same B, same
+  compiled-or-not step, same outputs), stepped as many times with random actions, no policy;
 - **network floor**: the same network passes on random tensors of the same shapes, with no
   TorchRL around them: the actor's forward at every step (B envs), the critic's forward on
   the batch and on its next states (GAE), then ``epochs`` x minibatches of actor and critic

@@ -276,9 +276,9 @@ class RolloutPolicy(TensorDictModuleBase):
         self.in_keys = actor.in_keys
         self.out_keys = [*self.logits.out_keys, ACTION, sampler.log_prob_key]
         self.default_interaction = sampler.default_interaction_type
-        self.scores = (Compiled(self.probabilities, torch.compile(self.probabilities,
-                                                                  dynamic=False),
-                                "the rollout policy", batch_shape)
+        compiled = torch.compile(self.probabilities, dynamic=False,
+                                 options={"guard_filter_fn": not_on_tensorclass_memo})
+        self.scores = (Compiled(self.probabilities, compiled, "the rollout policy", batch_shape)
                        if compile else self.probabilities)
 
     def probabilities(self, td: TensorDictBase):
@@ -304,6 +304,12 @@ class RolloutPolicy(TensorDictModuleBase):
 
 def batch_shape(td: TensorDictBase) -> str:
     return f"B={', '.join(map(str, td.batch_size))}"
+
+
+def not_on_tensorclass_memo(guards) -> list[bool]:
+    """Every guard but those on the size of tensordict's cache of which classes are
+    tensorclasses: it grows when the loss first runs, which recompiled the policy (1-3 s)."""
+    return ["_TENSORCLASS_MEMO" not in guard.name for guard in guards]
 
 
 def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
