@@ -233,7 +233,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
             flush()
         stop.end()
 
-    result = evaluate(policy, cfg.env, cfg.eval, device, run_dir)
+    # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
+    result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
     return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}
 
 

@@ -39,8 +39,9 @@ def test_scores_are_normalised_random_0_best_baseline_1_per_configuration():
     np.testing.assert_allclose(xi[aggregate.BEST], [[100.0, 99.0]])
 
 
-def test_iqm_and_probability_of_improvement_hand_computed():
+def test_iqm_and_probability_of_improvement_hand_computed(monkeypatch):
     pytest.importorskip("rliable")
+    monkeypatch.setattr(aggregate, "REPS", 200)  # the point estimates do not depend on it
     # MAPPO beats IPPO on every seed pair of both configurations: P(MAPPO > IPPO) = 1
     g = groups([0.3, 0.35, 0.4], [0.5, 0.55, 0.6], [0.35, 0.4, 0.45], [0.6, 0.65, 0.7])
     scores, (iqm, iqm_ci), _, _, (p, p_ci) = aggregate.estimates(g)
