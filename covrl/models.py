@@ -276,10 +276,12 @@ class RolloutPolicy(TensorDictModuleBase):
         self.in_keys = actor.in_keys
         self.out_keys = [*self.logits.out_keys, ACTION, sampler.log_prob_key]
         self.default_interaction = sampler.default_interaction_type
-        compiled = torch.compile(self.probabilities, dynamic=False,
-                                 options={"guard_filter_fn": not_on_tensorclass_memo})
-        self.scores = (Compiled(self.probabilities, compiled, "the rollout policy", batch_shape)
-                       if compile else self.probabilities)
+        self.scores = self.probabilities
+        if compile:
+            compiled = torch.compile(self.probabilities, dynamic=False,
+                                     options={"guard_filter_fn": not_on_tensorclass_memo})
+            self.scores = Compiled(self.probabilities, compiled, "the rollout policy",
+                                   batch_shape)
 
     def probabilities(self, td: TensorDictBase):
         """The logits module's outputs, the normalised (masked) logits and their softmax."""

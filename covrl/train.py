@@ -112,7 +112,8 @@ def entropy_coef(train_cfg, iteration: int) -> float:
 
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
                actor_learns: bool = True) -> TensorDictBase:
-    """GAE on one batch, then ``epochs`` passes of clipped-PPO minibatch steps; returns the
+    """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
+    as ``LEARNING_REWARD``), then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
     ``actor_learns`` only the critic's term is minimised (after a warm start). With
     ``train.prior_coef`` the actor's terms include the pull toward the prior's move."""
