@@ -204,22 +204,18 @@ class ResidualLogits(TensorDictModuleBase):
         self.out_keys = [*logits.out_keys, PRIOR_ACTION]
         self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
 
-    def outputs(self, td: TensorDictBase) -> TensorDictBase:
-        """The logits and the prior's move of ``td``, which holds :attr:`in_keys` only."""
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
         # the prior writes its move into a copy of what it reads, so that move is no action of td
         move = self.prior(td.select(*self.prior.in_keys, ALIVE, strict=False))[ACTION]
         key = self.logits.out_keys[0]
-        logits = self.logits(td.copy()).get(key)
+        logits = self.logits(td.select(*self.logits.in_keys)).get(key)
         logits = logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1])
         if self.no_reversal:
             back = self.back[td.get(LAST_MOVE)]
             barred = (back != move) & (back != HOLD)
             logits = logits - BAR * (nn.functional.one_hot(back, logits.shape[-1]) *
                                      barred.unsqueeze(-1))
-        return td.empty().set(key, logits).set(PRIOR_ACTION, move)
-
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        return td.update(self.outputs(td.select(*self.in_keys, strict=False)))
+        return td.set(key, logits).set(PRIOR_ACTION, move)
 
 
 def make_actor(env, model_cfg, device) -> ProbabilisticActor:

@@ -33,4 +33,4 @@ coarse_size: 0            # output ("agents", "coarse_view") on size x size bloc
 last_move: false          # output ("agents", "last_move"): each agent's move of the previous step
 obstacles: null           # null | a shipped map (rooms, warehouse) | a .npy / .png path: blocked cells
 failure_prob: 0.0         # chance that an agent fails, per agent and step (0: agents never fail)
-compile: auto             # torch.compile the step: auto (from 64 envs, and in training, with a residual actor's logits) | true | false
+compile: auto             # torch.compile the step: auto (from 64 envs, and in training, with the rollout policy) | true | false
