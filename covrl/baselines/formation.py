@@ -19,7 +19,12 @@ for the row and a sensing radius to the east wall (closer to the walls where D i
 
 Followers step toward their slots, along the axis with the larger gap first. Every agent takes
 its move only where the shield's mask allows it, else the other axis toward its goal, else
-holds (the leader waits for its row). The mask is the env's ``("agents", "action_mask")``
+holds (the leader waits for its row). A follower that neither move of its slot's can take
+steps toward its linked team-mate of the lowest rank instead, where that rank is below its
+own (the same two moves toward that team-mate's cell, else it holds). Without that escape a
+team can deadlock: a leader whose tour leads away from its only link, a follower whose slot
+leads away from the leader, and that link at length R, which the shield lets neither end
+lengthen. The mask is the env's ``("agents", "action_mask")``
 where the env has the shield, the same function of the positions made here where it has not.
 So with collision resolution off (the evaluation
 setting) a connected team stays connected by the shield's guarantee. Like the greedy
@@ -118,26 +123,43 @@ class FormationBaseline(TensorDictModuleBase):
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
         lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
         leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]
-        gap = self.targets(position, rank, leader, alive) - position
-        along_x = torch.where(gap[..., 0] > 0, EAST, WEST)
-        along_y = torch.where(gap[..., 1] > 0, NORTH, SOUTH)
-        x_first = gap[..., 0].abs() >= gap[..., 1].abs()
-        first = torch.where(x_first, along_x, along_y)
-        second = torch.where(x_first, along_y, along_x)
-        moving = gap.abs().sum(-1) > 0
-        second_ok = torch.where(x_first, gap[..., 1] != 0, gap[..., 0] != 0)
-        first = torch.where(moving, first, HOLD)
-        second = torch.where(moving & second_ok, second, HOLD)
+        first, second = toward(self.targets(position, rank, leader, alive) - position)
         tour = self.tour[leader[:, 1], leader[:, 0]]  # [B]
         first = torch.where(lead, tour.unsqueeze(-1), first)
         second = torch.where(lead, HOLD, second)
         allowed = td.get(MASK, None)
         if allowed is None:
             allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
-        ok_first = allowed.gather(-1, first.unsqueeze(-1)).squeeze(-1)
-        ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
-        action = torch.where(ok_first, first, torch.where(ok_second, second, HOLD))
-        return td.set(("agents", "action"), action)
+        action = first_allowed(allowed, first, second)
+        # a follower blocked on the way to its slot steps toward its linked team-mate of the
+        # lowest rank instead (the leader where linked), which gives the links back their slack
+        rank_of = torch.where(comm_graph(position, self.comm_d2, alive), rank.unsqueeze(-2), n)
+        j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
+        senior = rank_of.gather(-1, j).squeeze(-1) < rank
+        blocked = (action == HOLD) & (first != HOLD) & ~lead & senior
+        escape = first_allowed(allowed, *toward(position.gather(1, j.expand(b, n, 2)) - position))
+        return td.set(("agents", "action"), torch.where(blocked, escape, action))
+
+
+def toward(gap: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The moves that close ``gap [B, N, 2]`` (goal minus position): along the axis with the
+    larger gap first, then the other (hold where there is no gap on it)."""
+    along_x = torch.where(gap[..., 0] > 0, EAST, WEST)
+    along_y = torch.where(gap[..., 1] > 0, NORTH, SOUTH)
+    x_first = gap[..., 0].abs() >= gap[..., 1].abs()
+    moving = gap.abs().sum(-1) > 0
+    second_ok = torch.where(x_first, gap[..., 1] != 0, gap[..., 0] != 0)
+    first = torch.where(moving, torch.where(x_first, along_x, along_y), HOLD)
+    second = torch.where(moving & second_ok, torch.where(x_first, along_y, along_x), HOLD)
+    return first, second
+
+
+def first_allowed(allowed: torch.Tensor, first: torch.Tensor,
+                  second: torch.Tensor) -> torch.Tensor:
+    """``first`` where the mask ``allowed [B, N, 5]`` allows it, else ``second``, else hold."""
+    ok_first = allowed.gather(-1, first.unsqueeze(-1)).squeeze(-1)
+    ok_second = allowed.gather(-1, second.unsqueeze(-1)).squeeze(-1)
+    return torch.where(ok_first, first, torch.where(ok_second, second, HOLD))
 
 
 class LocalFormationBaseline(FormationBaseline):

@@ -2,11 +2,14 @@
 
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from covrl.baselines import FormationBaseline, LocalFormationBaseline
-from covrl.baselines.formation import EAST, NORTH, SOUTH, WEST
+from covrl.baselines.formation import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.envs import CoverageEnv
+from covrl.envs.dynamics import comm_graph, reachability
+from covrl.envs.grid import MOVES
 
 
 def test_spacing_lanes_and_rows_follow_sigma_and_r():
@@ -96,3 +99,23 @@ def test_local_followers_place_their_slots_from_linked_team_mates_only():
     assert slots(leader, (0, 0), (8, 0), (4, 0))[1:] == [[3, 0], [6, 0]]
     # agent 2 has no linked team-mate: it stays where it is
     assert slots(local, (0, 0), (3, 0), (20, 20))[2] == [20, 20]
+
+
+def test_a_blocked_follower_steps_toward_its_senior_team_mate_and_frees_the_leader():
+    # A deadlock met in evaluation (N = 6, sigma = 7 m, R = 5 m: spacing 3, links up to 5
+    # cells). The leader (15, 22) heads west for its lane, and its only link, agent 3 at
+    # (20, 22), is 5 cells long, so the shield lets it only hold or step east. Agent 3 places
+    # its slot from agent 1 (24, 22), 6 cells east of it, and the same link lets it only hold
+    # or step west: both would hold for ever. Agent 3 steps west, toward the leader, instead.
+    env = CoverageEnv(n_agents=6, sensing_radius=7.0, comm_range=5.0)
+    policy = LocalFormationBaseline(env)
+    position = torch.tensor([[[15, 22], [24, 22], [27, 22], [20, 22], [23, 22], [26, 22]]])
+    moves, leader_moved = torch.tensor(MOVES), 0
+    for step in range(60):
+        action = policy(TensorDict({("agents", "position"): position}, [1]))["agents", "action"]
+        if step == 0:
+            assert action.tolist() == [[HOLD, HOLD, HOLD, WEST, HOLD, HOLD]]
+        leader_moved += int(action[0, 0] != HOLD)
+        position = position + moves[action]  # collision resolution off
+        assert reachability(comm_graph(position, env.params.comm_d2)).all()
+    assert leader_moved >= 10  # the leader, 1 cell from its lane, walks the tour again
