@@ -19,18 +19,17 @@ for the row and a sensing radius to the east wall (closer to the walls where D i
 
 Followers step toward their slots, along the axis with the larger gap first. Every agent takes
 its move only where the shield's mask allows it, else the other axis toward its goal, else
-holds (the leader waits for its row). A follower that neither move of its slot's can take
+holds (the leader waits for its row). A follower that can take neither move toward its slot
 steps toward its linked team-mate of the lowest rank instead, where that rank is below its
 own (the same two moves toward that team-mate's cell, else it holds). Without that escape a
 team can deadlock: a leader whose tour leads away from its only link, a follower whose slot
 leads away from the leader, and that link at length R, which the shield lets neither end
-lengthen. The mask is the env's ``("agents", "action_mask")``
-where the env has the shield, the same function of the positions made here where it has not.
-So with collision resolution off (the evaluation
-setting) a connected team stays connected by the shield's guarantee. Like the greedy
-baseline, it reads every agent's position (the leader's, to place each follower). Where agents
-fail (``("agents", "alive")``), the first working agent leads and the others take the slots in
-their order among the working.
+lengthen. The mask is the env's ``("agents", "action_mask")`` where the env has the shield,
+the same function of the positions made here where it has not. So with collision resolution
+off (the evaluation setting) a connected team stays connected by the shield's guarantee.
+Like the greedy baseline, it reads every agent's position (the leader's, to place each
+follower). Where agents fail (``("agents", "alive")``), the first working agent leads and
+the others take the slots in their order among the working.
 
 ``LocalFormationBaseline`` (``formation_local``) is the same sweep made decentralised: a
 follower places its slot from a linked team-mate instead of the leader, ``(rank_i - rank_j) s``
