@@ -118,4 +118,4 @@ def test_a_blocked_follower_steps_toward_its_senior_team_mate_and_frees_the_lead
         leader_moved += int(action[0, 0] != HOLD)
         position = position + moves[action]  # collision resolution off
         assert reachability(comm_graph(position, env.params.comm_d2)).all()
-    assert leader_moved >= 10  # the leader, 1 cell from its lane, walks the tour again
+    assert leader_moved >= 10  # the leader, 7 cells east of its lane (x = 8), gets going
