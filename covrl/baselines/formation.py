@@ -109,9 +109,10 @@ class FormationBaseline(TensorDictModuleBase):
         return torch.where(y < self.y_bot - 1, NORTH, move)
 
     def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
-                alive: torch.Tensor) -> torch.Tensor:
+                linked: torch.Tensor) -> torch.Tensor:
         """Each agent's slot ``[B, N, 2]``: ``rank * spacing`` cells east of the leader's
-        cell ``leader [B, 2]``."""
+        cell ``leader [B, 2]``; ``linked [B, N, N]``, the working agents' links, is for the
+        decentralised sweep."""
         slot = self.spacing * rank.clamp_min(0)
         return leader.unsqueeze(1) + torch.stack((slot, torch.zeros_like(slot)), -1)
 
@@ -122,7 +123,8 @@ class FormationBaseline(TensorDictModuleBase):
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
         lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
         leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]
-        first, second = toward(self.targets(position, rank, leader, alive) - position)
+        linked = comm_graph(position, self.comm_d2, alive)  # [B, i, j]
+        first, second = toward(self.targets(position, rank, leader, linked) - position)
         tour = self.tour[leader[:, 1], leader[:, 0]]  # [B]
         first = torch.where(lead, tour.unsqueeze(-1), first)
         second = torch.where(lead, HOLD, second)
@@ -132,7 +134,7 @@ class FormationBaseline(TensorDictModuleBase):
         action = first_allowed(allowed, first, second)
         # a follower blocked on the way to its slot steps toward its linked team-mate of the
         # lowest rank instead (the leader where linked), which gives the links back their slack
-        rank_of = torch.where(comm_graph(position, self.comm_d2, alive), rank.unsqueeze(-2), n)
+        rank_of = torch.where(linked, rank.unsqueeze(-2), n)
         j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
         senior = rank_of.gather(-1, j).squeeze(-1) < rank
         blocked = (action == HOLD) & (first != HOLD) & ~lead & senior
@@ -165,9 +167,8 @@ class LocalFormationBaseline(FormationBaseline):
     """The formation sweep from linked team-mates only (the module's docstring)."""
 
     def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
-                alive: torch.Tensor) -> torch.Tensor:
+                linked: torch.Tensor) -> torch.Tensor:
         n = position.shape[1]
-        linked = comm_graph(position, self.comm_d2, alive)  # [B, i, j]
         behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
         preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
         j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]

@@ -84,11 +84,12 @@ def test_local_followers_place_their_slots_from_linked_team_mates_only():
     # R = 5 m: spacing min(2 sigma, 5 - 2) = 3 cells, links up to 5 cells
     env = CoverageEnv(n_agents=3, sensing_radius=5.0, comm_range=5.0)
     local, leader = LocalFormationBaseline(env), FormationBaseline(env)
-    rank, alive = torch.arange(3).expand(1, 3), torch.ones(1, 3, dtype=torch.bool)
+    rank = torch.arange(3).expand(1, 3)
 
     def slots(policy, *cells):
         position = torch.tensor([cells])
-        return policy.targets(position, rank, position[:, 0], alive)[0].tolist()
+        linked = comm_graph(position, env.params.comm_d2)
+        return policy.targets(position, rank, position[:, 0], linked)[0].tolist()
 
     # a row in formation: each follower's predecessor is linked, so both place it alike
     row = ((2, 5), (5, 5), (8, 5))
