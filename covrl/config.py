@@ -207,7 +207,8 @@ def register() -> None:
     for name, node in (("random", RandomBaselineConfig), ("lawnmower", LawnmowerBaselineConfig),
                        ("greedy", GreedyBaselineConfig),
                        ("formation", FormationBaselineConfig),
-                       ("formation_local", FormationBaselineConfig)):
+                       ("formation_local", FormationBaselineConfig),
+                       ("formation_tree", FormationBaselineConfig)):
         cs.store(group="baseline", name=f"{name}_schema", node=node)
     for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
                         ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):

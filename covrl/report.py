@@ -67,7 +67,8 @@ from covrl.atomic import write_atomic
 # 256-256, as it was for the Table I runs labelled so) and recipe=covrl (the project's best).
 RECIPES = ("", "+shared", "+covrl_wide", "+covrl")
 LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ("ippo", "mappo"))
-BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local")  # display order
+BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local",
+             "formation_tree")  # display order
 PAPER = "paper (PPO)"
 PRESET = (4, 5.0, 15.0)  # the paper preset: covrl-train with no overrides
 FIG4_CONFIG = PRESET

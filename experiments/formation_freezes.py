@@ -1,5 +1,6 @@
-"""How often the formation sweeps freeze or cycle: the evaluation's settings (collision
-resolution off, the shield), EPISODES start states from env seed SEED; per baseline the
+"""How often the formation sweeps (global, one-hop and over the tree) freeze or cycle: the
+evaluation's settings (collision resolution off, the shield), EPISODES start states from env
+seed SEED; per baseline the
 mean awareness of Table I's agent, the episodes whose positions are unchanged over the
 second half (frozen) and those that repeat with period 2 there instead (2-cycle).
 
@@ -13,7 +14,7 @@ import sys
 import torch
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import FormationBaseline, LocalFormationBaseline
+from covrl.baselines import FormationBaseline, LocalFormationBaseline, TreeFormationBaseline
 from covrl.envs import CoverageEnv
 
 
@@ -36,7 +37,7 @@ if __name__ == "__main__":
     episodes, seed, n = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
     sigma, comm_range = float(sys.argv[4]), float(sys.argv[5])
     grid = tuple(int(v) for v in sys.argv[6:8]) or (30, 30)
-    for baseline in (FormationBaseline, LocalFormationBaseline):
+    for baseline in (FormationBaseline, LocalFormationBaseline, TreeFormationBaseline):
         env = CoverageEnv(num_envs=episodes, seed=seed, n_agents=n, sensing_radius=sigma,
                           comm_range=comm_range, grid_size=grid, shield=True,
                           collision_resolution=False)

@@ -5,7 +5,8 @@ that reads the env's tensordict and writes ``("agents", "action") [B, N]``, ever
 batch at once.
 """
 
-from covrl.baselines.formation import FormationBaseline, LocalFormationBaseline
+from covrl.baselines.formation import (FormationBaseline, LocalFormationBaseline,
+                                       TreeFormationBaseline)
 from covrl.baselines.greedy import GreedyBaseline
 from covrl.baselines.lawnmower import LawnmowerBaseline
 from covrl.baselines.random import RandomBaseline
@@ -16,7 +17,8 @@ BASELINES = {
     "greedy": GreedyBaseline,
     "formation": FormationBaseline,
     "formation_local": LocalFormationBaseline,
+    "formation_tree": TreeFormationBaseline,
 }
 
 __all__ = ["BASELINES", "FormationBaseline", "GreedyBaseline", "LawnmowerBaseline",
-           "LocalFormationBaseline", "RandomBaseline"]
+           "LocalFormationBaseline", "RandomBaseline", "TreeFormationBaseline"]

@@ -37,6 +37,19 @@ cells east of team-mate j, taking the linked team-mate of the nearest lower rank
 in a row in formation), else that of the nearest higher rank, else holding. So an agent reads
 its own position and its linked neighbours', as the shield's mask does, and the row is kept
 one hop a step, with the lag that costs.
+
+``TreeFormationBaseline`` (``formation_tree``) keeps the row over the tree of shortest paths
+to the leader instead: a follower places its slot from its *parent*, the linked team-mate of
+the lowest rank among those one hop nearer the leader, ``(rank_i - rank_parent) s`` cells east
+of it, and a blocked follower steps toward its parent. The hop counts are what ``N - 1``
+rounds of messages over the links give (each agent tells its linked team-mates its count, and
+keeps one more than the least it hears; :func:`relay`), so an agent reads its own and its
+linked neighbours' positions and hop counts: decentralised, with multi-hop messages where
+``formation_local`` has none. Every working agent has a parent but the leader, so no follower
+places itself from a team-mate that is itself out of place; the one-hop sweep can, and its
+row then waits or cycles (a follower linked to a lower rank that is not nearer the leader).
+Where failures split the team, the first working agent of each component (the lowest rank
+the same messages reach) leads its component.
 """
 
 from __future__ import annotations
@@ -108,37 +121,50 @@ class FormationBaseline(TensorDictModuleBase):
         move = torch.where(y > self.y_top, SOUTH, move)
         return torch.where(y < self.y_bot - 1, NORTH, move)
 
-    def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
+    def leads(self, rank: torch.Tensor, alive: torch.Tensor, linked: torch.Tensor
+              ) -> torch.Tensor:
+        """Who runs the tour ``[B, N]``: the first working agent."""
+        return (rank == 0) & alive
+
+    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
                 linked: torch.Tensor) -> torch.Tensor:
-        """Each agent's slot ``[B, N, 2]``: ``rank * spacing`` cells east of the leader's
-        cell ``leader [B, 2]``; ``linked [B, N, N]``, the working agents' links, is for the
-        decentralised sweep."""
+        """Each agent's slot ``[B, N, 2]``: ``rank * spacing`` cells east of the leader
+        (``lead [B, N]``, one-hot); ``linked [B, N, N]``, the working agents' links, is for
+        the decentralised sweeps."""
+        b = position.shape[0]
+        leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))
         slot = self.spacing * rank.clamp_min(0)
-        return leader.unsqueeze(1) + torch.stack((slot, torch.zeros_like(slot)), -1)
+        return leader + torch.stack((slot, torch.zeros_like(slot)), -1)
+
+    def senior(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+               linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The cell a blocked follower steps toward ``[B, N, 2]``, and whether it has one
+        ``[B, N]``: its linked team-mate of the lowest rank, where that rank is below its own."""
+        n = position.shape[1]
+        rank_of = torch.where(linked, rank.unsqueeze(-2), n)
+        j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
+        below = rank_of.gather(-1, j).squeeze(-1) < rank
+        return position.gather(1, j.expand(*j.shape[:2], 2)), below
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
-        b, n, _ = position.shape
         alive = working_agents(td)
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
-        lead = (rank == 0) & alive  # [B, N], one-hot while any agent works
-        leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))[:, 0]
         linked = comm_graph(position, self.comm_d2, alive)  # [B, i, j]
-        first, second = toward(self.targets(position, rank, leader, linked) - position)
-        tour = self.tour[leader[:, 1], leader[:, 0]]  # [B]
-        first = torch.where(lead, tour.unsqueeze(-1), first)
+        lead = self.leads(rank, alive, linked)
+        first, second = toward(self.targets(position, rank, lead, linked) - position)
+        tour = self.tour[position[..., 1], position[..., 0]]  # [B, N], the tour from each cell
+        first = torch.where(lead, tour, first)
         second = torch.where(lead, HOLD, second)
         allowed = td.get(MASK, None)
         if allowed is None:
             allowed = action_mask(position, self.width, self.height, self.comm_d2, alive)
         action = first_allowed(allowed, first, second)
-        # a follower blocked on the way to its slot steps toward its linked team-mate of the
-        # lowest rank instead (the leader where linked), which gives the links back their slack
-        rank_of = torch.where(linked, rank.unsqueeze(-2), n)
-        j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
-        senior = rank_of.gather(-1, j).squeeze(-1) < rank
-        blocked = (action == HOLD) & (first != HOLD) & ~lead & senior
-        escape = first_allowed(allowed, *toward(position.gather(1, j.expand(b, n, 2)) - position))
+        # a follower blocked on the way to its slot steps toward a senior team-mate instead,
+        # which gives their link back its slack
+        cell, has = self.senior(position, rank, lead, linked)
+        blocked = (action == HOLD) & (first != HOLD) & ~lead & has
+        escape = first_allowed(allowed, *toward(cell - position))
         return td.set(("agents", "action"), torch.where(blocked, escape, action))
 
 
@@ -166,13 +192,63 @@ def first_allowed(allowed: torch.Tensor, first: torch.Tensor,
 class LocalFormationBaseline(FormationBaseline):
     """The formation sweep from linked team-mates only (the module's docstring)."""
 
-    def targets(self, position: torch.Tensor, rank: torch.Tensor, leader: torch.Tensor,
+    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
                 linked: torch.Tensor) -> torch.Tensor:
         n = position.shape[1]
         behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
         preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
         j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]
-        mate = position.gather(1, j.expand(*j.shape[:2], 2))
-        slot = self.spacing * behind.gather(-1, j)
-        target = mate + torch.cat((slot, torch.zeros_like(slot)), -1)
-        return torch.where(linked.any(-1, keepdim=True), target, position)
+        return slot_from(position, j, self.spacing * behind.gather(-1, j), linked.any(-1))
+
+
+class TreeFormationBaseline(FormationBaseline):
+    """The formation sweep over the tree of shortest paths to the leader (the module's
+    docstring)."""
+
+    def leads(self, rank: torch.Tensor, alive: torch.Tensor, linked: torch.Tensor
+              ) -> torch.Tensor:
+        """The first working agent of each connected component (the lowest rank it hears of)."""
+        n = rank.shape[-1]
+        lowest = relay(torch.where(alive, rank, n), linked, lambda heard: heard)
+        return alive & (lowest == rank)
+
+    def parent(self, rank: torch.Tensor, lead: torch.Tensor, linked: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each follower's parent ``[B, N, 1]``, the linked team-mate of the lowest rank among
+        those one hop nearer its leader, and whether it has one ``[B, N]``."""
+        n = rank.shape[-1]
+        hops = relay(torch.where(lead, 0, n), linked, lambda heard: heard + 1)  # n: no leader
+        nearer = linked & (hops.unsqueeze(-2) == hops.unsqueeze(-1) - 1)
+        j = torch.where(nearer, rank.unsqueeze(-2), n).argmin(-1, keepdim=True)
+        return j, nearer.any(-1)
+
+    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+                linked: torch.Tensor) -> torch.Tensor:
+        j, has = self.parent(rank, lead, linked)
+        behind = rank.unsqueeze(-1) - rank.gather(-1, j.squeeze(-1)).unsqueeze(-1)
+        return slot_from(position, j, self.spacing * behind, has)
+
+    def senior(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+               linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        j, has = self.parent(rank, lead, linked)
+        return position.gather(1, j.expand(*j.shape[:2], 2)), has
+
+
+def slot_from(position: torch.Tensor, mate: torch.Tensor, offset: torch.Tensor,
+              has: torch.Tensor) -> torch.Tensor:
+    """``offset [B, N, 1]`` cells east of team-mate ``mate [B, N, 1]`` where ``has [B, N]``,
+    else the agent's own cell (it holds)."""
+    target = position.gather(1, mate.expand(*mate.shape[:2], 2))
+    target = target + torch.cat((offset, torch.zeros_like(offset)), -1)
+    return torch.where(has.unsqueeze(-1), target, position)
+
+
+def relay(value: torch.Tensor, linked: torch.Tensor, hop) -> torch.Tensor:
+    """What N - 1 rounds of messages over the links ``[B, N, N]`` make of ``value [B, N]``
+    (ints): each round, every agent keeps the least of its own and ``hop(value_j)`` over its
+    linked team-mates j; with ``hop`` adding one, the hop count from the agents at 0."""
+    n = value.shape[-1]
+    for _ in range(n - 1):
+        heard = torch.where(linked, hop(value).unsqueeze(-2), torch.iinfo(value.dtype).max)
+        value = torch.minimum(value, heard.amin(-1))
+    return value

@@ -5,8 +5,8 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import FormationBaseline, LocalFormationBaseline
-from covrl.baselines.formation import EAST, HOLD, NORTH, SOUTH, WEST
+from covrl.baselines import FormationBaseline, LocalFormationBaseline, TreeFormationBaseline
+from covrl.baselines.formation import EAST, HOLD, NORTH, SOUTH, WEST, relay
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import comm_graph, reachability
 from covrl.envs.grid import MOVES
@@ -44,7 +44,8 @@ def test_the_leader_tour_is_closed_and_visits_every_lane():
 
 @pytest.mark.parametrize("n_agents, sigma, comm_range", [(2, 7.0, 15.0), (4, 5.0, 5.0),
                                                          (6, 7.0, 5.0), (8, 2.0, 3.0)])
-@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline])
+@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline,
+                                      TreeFormationBaseline])
 def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, comm_range,
                                                             baseline):
     env = CoverageEnv(num_envs=16, n_agents=n_agents, sensing_radius=sigma,
@@ -63,7 +64,8 @@ def test_a_connected_team_stays_connected_and_forms_its_row(n_agents, sigma, com
     assert (off_slot <= 2).float().mean() > 0.9
 
 
-@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline])
+@pytest.mark.parametrize("baseline", [FormationBaseline, LocalFormationBaseline,
+                                      TreeFormationBaseline])
 def test_the_env_s_mask_and_the_baseline_s_own_give_the_same_moves(baseline):
     # with the shield the baseline reads the env's ("agents", "action_mask"), without it makes
     # the same mask itself: the same moves, step for step, failures included
@@ -89,7 +91,7 @@ def test_local_followers_place_their_slots_from_linked_team_mates_only():
     def slots(policy, *cells):
         position = torch.tensor([cells])
         linked = comm_graph(position, env.params.comm_d2)
-        return policy.targets(position, rank, position[:, 0], linked)[0].tolist()
+        return policy.targets(position, rank, rank == 0, linked)[0].tolist()
 
     # a row in formation: each follower's predecessor is linked, so both place it alike
     row = ((2, 5), (5, 5), (8, 5))
@@ -120,3 +122,50 @@ def test_a_blocked_follower_steps_toward_its_senior_team_mate_and_frees_the_lead
         position = position + moves[action]  # collision resolution off
         assert reachability(comm_graph(position, env.params.comm_d2)).all()
     assert leader_moved >= 10  # the leader, 7 cells east of its lane (x = 8), gets going
+
+
+def test_hop_counts_parents_and_leads_of_the_tree_sweep_by_hand():
+    # links 0-1, 1-2, 2-3, 1-3 and 4-5 (agents 4, 5 split off): hop counts 0, 1, 2, 2 from
+    # agent 0, and 4, 5 lead by the lowest rank of their component, 4
+    env = CoverageEnv(n_agents=6, sensing_radius=5.0, comm_range=5.0)
+    policy = TreeFormationBaseline(env)
+    linked = torch.zeros(1, 6, 6, dtype=torch.bool)
+    for i, j in ((0, 1), (1, 2), (2, 3), (1, 3), (4, 5)):
+        linked[0, i, j] = linked[0, j, i] = True
+    rank, alive = torch.arange(6).view(1, 6), torch.ones(1, 6, dtype=torch.bool)
+    lead = policy.leads(rank, alive, linked)
+    assert lead.tolist() == [[True, False, False, False, True, False]]
+    hops = relay(torch.where(lead, 0, 6), linked, lambda heard: heard + 1)
+    assert hops.tolist() == [[0, 1, 2, 2, 0, 1]]
+    parent, has = policy.parent(rank, lead, linked)
+    # agent 3 is linked to 1 (one hop nearer) and 2 (as far): its parent is 1, not 2, the
+    # nearest lower rank that the one-hop sweep places it from
+    assert parent[0, 1:4, 0].tolist() == [0, 1, 1] and parent[0, 5, 0] == 4
+    assert has.tolist() == [[False, True, True, True, False, True]]
+    # agent 0 failed: agent 1 has rank 0 and leads, and 0 has neither links nor a parent
+    alive[0, 0] = False
+    rank = alive.long().cumsum(-1) - 1
+    cut = linked & alive.unsqueeze(-1) & alive.unsqueeze(-2)
+    assert policy.leads(rank, alive, cut).tolist() == [[False, True, False, False, True, False]]
+    assert policy.parent(rank, policy.leads(rank, alive, cut), cut)[1][0, 0] == False  # noqa: E712
+
+
+def test_the_tree_sweep_frees_a_row_that_the_one_hop_sweep_leaves_cycling():
+    # Met in evaluation (N = 6, sigma = 7 m, R = 5 m: spacing 3, links up to 5 cells): a
+    # diagonal chain 0-1-2-3-5-4 whose every link is long. The leader (7, 17) heads north
+    # up its lane (x = 7), but its link to agent 1 lets it only go south, east or hold; agent
+    # 1 is blocked on its way north, steps west toward the leader, then east to its slot
+    # again, and the row waits for ever under the one-hop sweep. Over the tree the followers
+    # close in behind their parents and the leader gets going.
+    env = CoverageEnv(n_agents=6, sensing_radius=7.0, comm_range=5.0)
+    start = torch.tensor([[[7, 17], [10, 14], [12, 11], [16, 8], [15, 3], [17, 4]]])
+    moves = torch.tensor(MOVES)
+    for baseline, least, most in ((LocalFormationBaseline, 0, 0), (TreeFormationBaseline, 10, 60)):
+        policy, position, leader_moved = baseline(env), start, 0
+        for _ in range(60):
+            td = TensorDict({("agents", "position"): position}, [1])
+            action = policy(td)["agents", "action"]
+            leader_moved += int(action[0, 0] != HOLD)
+            position = position + moves[action]  # collision resolution off
+            assert reachability(comm_graph(position, env.params.comm_d2)).all()
+        assert least <= leader_moved <= most, baseline.__name__
