@@ -5,8 +5,11 @@ that reads the env's tensordict and writes ``("agents", "action") [B, N]``, ever
 batch at once.
 """
 
-from covrl.baselines.formation import (FormationBaseline, LocalFormationBaseline,
-                                       TreeFormationBaseline)
+from covrl.baselines.formation import (
+                                       FormationBaseline,
+                                       LocalFormationBaseline,
+                                       TreeFormationBaseline,
+)
 from covrl.baselines.greedy import GreedyBaseline
 from covrl.baselines.lawnmower import LawnmowerBaseline
 from covrl.baselines.random import RandomBaseline
