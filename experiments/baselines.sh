@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-multirun/learning_baselines}
-for b in ${BASELINES:-random lawnmower greedy formation formation_local}; do
+for b in ${BASELINES:-random lawnmower greedy formation formation_local formation_tree}; do
   for row in "2 7 15 [30,30]" "4 5 5 [30,30]" "6 7 5 [30,30]" "3 6 8 [30,30]" "5 4 10 [24,24]" \
              "5 6 6 [30,30]" "3 4 10 [20,20]"; do
     set -- $row

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Table I again (`make table1`): the five baselines on the twelve configurations, then the
+# Table I again (`make table1`): the six baselines on the twelve configurations, then the
 # recipes x IPPO/MAPPO x the twelve configurations, one training seed at a time (every cell
 # gets seed 0 before any gets seed 1, so a sweep cut short is still a whole table), then the
 # report. Resumable at any point: a finished run (results.json) is skipped and an interrupted
@@ -25,7 +25,8 @@ for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; d
   name=$(basename "$kept")
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
-$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local env.n_agents=2,4,6 \
+$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \
+  env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
 for seed in $seeds; do
