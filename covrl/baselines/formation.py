@@ -126,20 +126,23 @@ class FormationBaseline(TensorDictModuleBase):
         """Who runs the tour ``[B, N]``: the first working agent."""
         return (rank == 0) & alive
 
-    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
-                linked: torch.Tensor) -> torch.Tensor:
-        """Each agent's slot ``[B, N, 2]``: ``rank * spacing`` cells east of the leader
-        (``lead [B, N]``, one-hot); ``linked [B, N, N]``, the working agents' links, is for
-        the decentralised sweeps."""
+    def goals(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+              linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Each agent's slot ``[B, N, 2]``, ``rank * spacing`` cells east of the leader
+        (``lead [B, N]``, one-hot), then the cell a blocked follower steps toward instead
+        ``[B, N, 2]`` and whether it has one ``[B, N]`` (:meth:`senior`). ``linked [B, N, N]``
+        are the working agents' links."""
         b = position.shape[0]
         leader = position.gather(1, lead.long().argmax(-1).view(b, 1, 1).expand(b, 1, 2))
         slot = self.spacing * rank.clamp_min(0)
-        return leader + torch.stack((slot, torch.zeros_like(slot)), -1)
+        return leader + torch.stack((slot, torch.zeros_like(slot)), -1), \
+            *self.senior(position, rank, linked)
 
-    def senior(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
-               linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The cell a blocked follower steps toward ``[B, N, 2]``, and whether it has one
-        ``[B, N]``: its linked team-mate of the lowest rank, where that rank is below its own."""
+    @staticmethod
+    def senior(position: torch.Tensor, rank: torch.Tensor, linked: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """A blocked follower's linked team-mate of the lowest rank, where that rank is below
+        its own: its cell ``[B, N, 2]``, and whether there is one ``[B, N]``."""
         n = position.shape[1]
         rank_of = torch.where(linked, rank.unsqueeze(-2), n)
         j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
@@ -152,7 +155,8 @@ class FormationBaseline(TensorDictModuleBase):
         rank = alive.long().cumsum(-1) - 1  # the slot of each working agent
         linked = comm_graph(position, self.comm_d2, alive)  # [B, i, j]
         lead = self.leads(rank, alive, linked)
-        first, second = toward(self.targets(position, rank, lead, linked) - position)
+        slot, senior, has_senior = self.goals(position, rank, lead, linked)
+        first, second = toward(slot - position)
         tour = self.tour[position[..., 1], position[..., 0]]  # [B, N], the tour from each cell
         first = torch.where(lead, tour, first)
         second = torch.where(lead, HOLD, second)
@@ -162,9 +166,8 @@ class FormationBaseline(TensorDictModuleBase):
         action = first_allowed(allowed, first, second)
         # a follower blocked on the way to its slot steps toward a senior team-mate instead,
         # which gives their link back its slack
-        cell, has = self.senior(position, rank, lead, linked)
-        blocked = (action == HOLD) & (first != HOLD) & ~lead & has
-        escape = first_allowed(allowed, *toward(cell - position))
+        blocked = (action == HOLD) & (first != HOLD) & ~lead & has_senior
+        escape = first_allowed(allowed, *toward(senior - position))
         return td.set(("agents", "action"), torch.where(blocked, escape, action))
 
 
@@ -192,13 +195,14 @@ def first_allowed(allowed: torch.Tensor, first: torch.Tensor,
 class LocalFormationBaseline(FormationBaseline):
     """The formation sweep from linked team-mates only (the module's docstring)."""
 
-    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
-                linked: torch.Tensor) -> torch.Tensor:
+    def goals(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+              linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         n = position.shape[1]
         behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
         preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
         j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]
-        return slot_from(position, j, self.spacing * behind.gather(-1, j), linked.any(-1))
+        slot = slot_from(position, j, self.spacing * behind.gather(-1, j), linked.any(-1))
+        return slot, *self.senior(position, rank, linked)
 
 
 class TreeFormationBaseline(FormationBaseline):
@@ -222,16 +226,13 @@ class TreeFormationBaseline(FormationBaseline):
         j = torch.where(nearer, rank.unsqueeze(-2), n).argmin(-1, keepdim=True)
         return j, nearer.any(-1)
 
-    def targets(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
-                linked: torch.Tensor) -> torch.Tensor:
+    def goals(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
+              linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The slot from the parent, and the parent as the blocked follower's senior."""
         j, has = self.parent(rank, lead, linked)
         behind = rank.unsqueeze(-1) - rank.gather(-1, j.squeeze(-1)).unsqueeze(-1)
-        return slot_from(position, j, self.spacing * behind, has)
-
-    def senior(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
-               linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        j, has = self.parent(rank, lead, linked)
-        return position.gather(1, j.expand(*j.shape[:2], 2)), has
+        parent = position.gather(1, j.expand(*j.shape[:2], 2))
+        return slot_from(position, j, self.spacing * behind, has), parent, has
 
 
 def slot_from(position: torch.Tensor, mate: torch.Tensor, offset: torch.Tensor,

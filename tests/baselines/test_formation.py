@@ -91,7 +91,7 @@ def test_local_followers_place_their_slots_from_linked_team_mates_only():
     def slots(policy, *cells):
         position = torch.tensor([cells])
         linked = comm_graph(position, env.params.comm_d2)
-        return policy.targets(position, rank, rank == 0, linked)[0].tolist()
+        return policy.goals(position, rank, rank == 0, linked)[0][0].tolist()
 
     # a row in formation: each follower's predecessor is linked, so both place it alike
     row = ((2, 5), (5, 5), (8, 5))
