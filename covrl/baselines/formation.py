@@ -38,16 +38,18 @@ in a row in formation), else that of the nearest higher rank, else holding. So a
 its own position and its linked neighbours', as the shield's mask does, and the row is kept
 one hop a step, with the lag that costs.
 
-``TreeFormationBaseline`` (``formation_tree``) keeps the row over the tree of shortest paths
-to the leader instead: a follower places its slot from its *parent*, the linked team-mate of
-the lowest rank among those one hop nearer the leader, ``(rank_i - rank_parent) s`` cells east
-of it, and a blocked follower steps toward its parent. The hop counts are what ``N - 1``
-rounds of messages over the links give (each agent tells its linked team-mates its count, and
-keeps one more than the least it hears; :func:`relay`), so an agent reads its own and its
-linked neighbours' positions and hop counts: decentralised, with multi-hop messages where
-``formation_local`` has none. Every working agent has a parent but the leader, so no follower
-places itself from a team-mate that is itself out of place; the one-hop sweep can, and its
-row then waits or cycles (a follower linked to a lower rank that is not nearer the leader).
+``TreeFormationBaseline`` (``formation_tree``) keeps the row over the shortest paths to the
+leader instead: a follower places its slot from its *parent*, ``(rank_i - rank_parent) s``
+cells east of it, and a blocked follower steps toward its parent. The parent is a linked
+team-mate before the follower in the order of (hop count to the leader, rank): the one of the
+nearest lower rank among those, else the first of them (one hop nearer the leader, of the
+lowest rank). The hop counts are what ``N - 1`` rounds of messages over the links give (each
+agent tells its linked team-mates its count, and keeps one more than the least it hears;
+:func:`relay`), so an agent reads its own and its linked neighbours' positions and hop
+counts: decentralised, with multi-hop messages where ``formation_local`` has none. Every
+working agent but the leader has a parent, and every chain of parents ends at the leader, so
+no part of the team settles as a row of its own; the one-hop sweep's can, and its row then
+waits or cycles (a follower placed from a team-mate that is not between it and the leader).
 Where failures split the team, the first working agent of each component (the lowest rank
 the same messages reach) leads its component.
 """
@@ -218,13 +220,20 @@ class TreeFormationBaseline(FormationBaseline):
 
     def parent(self, rank: torch.Tensor, lead: torch.Tensor, linked: torch.Tensor
                ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each follower's parent ``[B, N, 1]``, the linked team-mate of the lowest rank among
-        those one hop nearer its leader, and whether it has one ``[B, N]``."""
+        """Each follower's parent ``[B, N, 1]`` and whether it has one ``[B, N]``: among its
+        linked team-mates before it in (hop count to its leader, rank) order, the one of the
+        nearest lower rank, else the first in that order. Parents come ever earlier in the
+        order, so every chain of them ends at a leader; where the tree allows it, a follower
+        keeps its place in the row behind the rank before it."""
         n = rank.shape[-1]
         hops = relay(torch.where(lead, 0, n), linked, lambda heard: heard + 1)  # n: no leader
-        nearer = linked & (hops.unsqueeze(-2) == hops.unsqueeze(-1) - 1)
-        j = torch.where(nearer, rank.unsqueeze(-2), n).argmin(-1, keepdim=True)
-        return j, nearer.any(-1)
+        order = hops * (n + 1) + rank
+        before = linked & (order.unsqueeze(-2) < order.unsqueeze(-1))  # [B, i, j]
+        behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
+        lower = before & (behind > 0)
+        nearest = torch.where(lower, behind, 2 * n).argmin(-1, keepdim=True)
+        first = torch.where(before, order.unsqueeze(-2), (n + 1) ** 2).argmin(-1, keepdim=True)
+        return torch.where(lower.any(-1, keepdim=True), nearest, first), before.any(-1)
 
     def goals(self, position: torch.Tensor, rank: torch.Tensor, lead: torch.Tensor,
               linked: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

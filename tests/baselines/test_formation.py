@@ -138,9 +138,13 @@ def test_hop_counts_parents_and_leads_of_the_tree_sweep_by_hand():
     hops = relay(torch.where(lead, 0, 6), linked, lambda heard: heard + 1)
     assert hops.tolist() == [[0, 1, 2, 2, 0, 1]]
     parent, has = policy.parent(rank, lead, linked)
-    # agent 3 is linked to 1 (one hop nearer) and 2 (as far): its parent is 1, not 2, the
-    # nearest lower rank that the one-hop sweep places it from
-    assert parent[0, 1:4, 0].tolist() == [0, 1, 1] and parent[0, 5, 0] == 4
+    # agent 3 is linked to 1 (one hop nearer) and 2 (as near, of a lower rank): both come
+    # before it, and 2, the nearest lower rank, keeps the row's order
+    assert parent[0, 1:4, 0].tolist() == [0, 1, 2] and parent[0, 5, 0] == 4
+    # without the link 2-3, agent 3's only team-mate before it is 1
+    linked[0, 2, 3] = linked[0, 3, 2] = False
+    assert policy.parent(rank, lead, linked)[0][0, 3, 0] == 1
+    linked[0, 2, 3] = linked[0, 3, 2] = True
     assert has.tolist() == [[False, True, True, True, False, True]]
     # agent 0 failed: agent 1 has rank 0 and leads, and 0 has neither links nor a parent
     alive[0, 0] = False
