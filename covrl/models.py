@@ -12,7 +12,8 @@ the actor samples only allowed moves (``MaskedCategorical``). With ``model.prior
 baseline, the actor is a residual policy: its logits are the network's plus
 ``model.prior_logit`` on the move that baseline would take, so it starts as the baseline and
 PPO learns where to leave it (it then reads what the baseline reads: every agent's position,
-or for ``formation_local`` only its linked neighbours').
+for ``formation_local`` only its linked neighbours', for ``formation_tree`` those and the hop
+counts relayed over the links).
 """
 
 from __future__ import annotations

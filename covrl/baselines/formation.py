@@ -208,7 +208,7 @@ class LocalFormationBaseline(FormationBaseline):
 
 
 class TreeFormationBaseline(FormationBaseline):
-    """The formation sweep over the tree of shortest paths to the leader (the module's
+    """The formation sweep kept over the shortest paths to the leader (the module's
     docstring)."""
 
     def leads(self, rank: torch.Tensor, alive: torch.Tensor, linked: torch.Tensor
