@@ -149,7 +149,7 @@ class FormationBaseline(TensorDictModuleBase):
         rank_of = torch.where(linked, rank.unsqueeze(-2), n)
         j = rank_of.argmin(-1, keepdim=True)  # [B, N, 1]
         below = rank_of.gather(-1, j).squeeze(-1) < rank
-        return position.gather(1, j.expand(*j.shape[:2], 2)), below
+        return cell_of(position, j), below
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         position = td.get(("agents", "position"))
@@ -203,7 +203,8 @@ class LocalFormationBaseline(FormationBaseline):
         behind = rank.unsqueeze(-1) - rank.unsqueeze(-2)  # rank_i - rank_j
         preference = torch.where(behind > 0, behind, n - behind)  # nearest lower rank first
         j = preference.masked_fill(~linked, 3 * n).argmin(-1, keepdim=True)  # [B, N, 1]
-        slot = slot_from(position, j, self.spacing * behind.gather(-1, j), linked.any(-1))
+        slot = slot_from(position, cell_of(position, j), self.spacing * behind.gather(-1, j),
+                         linked.any(-1))
         return slot, *self.senior(position, rank, linked)
 
 
@@ -240,16 +241,20 @@ class TreeFormationBaseline(FormationBaseline):
         """The slot from the parent, and the parent as the blocked follower's senior."""
         j, has = self.parent(rank, lead, linked)
         behind = rank.unsqueeze(-1) - rank.gather(-1, j.squeeze(-1)).unsqueeze(-1)
-        parent = position.gather(1, j.expand(*j.shape[:2], 2))
-        return slot_from(position, j, self.spacing * behind, has), parent, has
+        parent = cell_of(position, j)
+        return slot_from(position, parent, self.spacing * behind, has), parent, has
+
+
+def cell_of(position: torch.Tensor, mate: torch.Tensor) -> torch.Tensor:
+    """The cell ``[B, N, 2]`` of each agent's team-mate ``mate [B, N, 1]``."""
+    return position.gather(1, mate.expand(*mate.shape[:2], 2))
 
 
 def slot_from(position: torch.Tensor, mate: torch.Tensor, offset: torch.Tensor,
               has: torch.Tensor) -> torch.Tensor:
-    """``offset [B, N, 1]`` cells east of team-mate ``mate [B, N, 1]`` where ``has [B, N]``,
-    else the agent's own cell (it holds)."""
-    target = position.gather(1, mate.expand(*mate.shape[:2], 2))
-    target = target + torch.cat((offset, torch.zeros_like(offset)), -1)
+    """``offset [B, N, 1]`` cells east of a team-mate's cell ``mate [B, N, 2]`` where
+    ``has [B, N]``, else the agent's own cell (it holds)."""
+    target = mate + torch.cat((offset, torch.zeros_like(offset)), -1)
     return torch.where(has.unsqueeze(-1), target, position)
 
 
