@@ -32,7 +32,14 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
-from covrl.models import OnInputs, RolloutPolicy, make_actor, make_critic, make_loss
+from covrl.models import (
+    OnInputs,
+    RolloutPolicy,
+    make_actor,
+    make_critic,
+    make_loss,
+    make_optimizer,
+)
 from covrl.runs import start
 from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
 
@@ -56,7 +63,7 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
     actor = make_actor(env, cfg.model, "cpu")
     critic = make_critic(env, cfg.model, cfg.algo, "cpu")
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
-    optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
+    optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
     buffer = make_buffer(batch, cfg.train, "cpu")
     policy = RolloutPolicy(actor, compile=env.step_compiled)
@@ -95,7 +102,7 @@ def network_floor(cfg, env, actor, critic, iterations: int) -> float:
     minibatch = min(cfg.train.minibatch_size, frames)
     mb_inputs = randoms((minibatch,))
     params = list(actor_net.parameters()) + list(critic_net.parameters())
-    optim = torch.optim.Adam(params, lr=cfg.train.lr)
+    optim = make_optimizer(params, cfg.train.lr)
     start = time.perf_counter()
     for _ in range(iterations):
         with torch.no_grad():

@@ -37,6 +37,9 @@ ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 ACTION = ("agents", "action")
 ALIVE = ("agents", "alive")
 PRIOR_ACTION = ("agents", "prior_action")  # the prior's move, kept for train.prior_coef
+# the same move as the rollout policy keeps it for the loss, under a key no actor writes: a
+# rollout of TorchRL's env.rollout carries an actor's outputs into the next step's input
+ROLLOUT_PRIOR = ("agents", "rollout_prior")
 LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move
 # eq. (8) times train.reward_scale, what GAE reads (covrl.train.ppo_update writes it)
 LEARNING_REWARD = ("agents", "learning_reward")
@@ -188,7 +191,10 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
 class ResidualLogits(TensorDictModuleBase):
     """The network's logits plus ``bonus`` on the move ``prior`` (a baseline) takes:
     ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018).
-    The prior's move is written to ``("agents", "prior_action")``, so rollouts keep it.
+    The prior's move is written to ``("agents", "prior_action")``, so rollouts keep it. Where
+    ``td`` holds ``ROLLOUT_PRIOR`` (the loss's minibatches, made of :class:`RolloutPolicy`'s
+    frames) the move is read from there instead of running the prior again: the prior is a
+    function of what it reads.
 
     With ``no_reversal`` an agent may not undo its previous move (``("agents", "last_move")``,
     its own) unless the prior's move undoes it too: that move's logit loses ``BAR``. A
@@ -206,8 +212,9 @@ class ResidualLogits(TensorDictModuleBase):
         self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        # the prior writes its move into a copy of what it reads, so that move is no action of td
-        move = self.prior(td.select(*self.prior.in_keys, ALIVE, strict=False))[ACTION]
+        move = td.get(ROLLOUT_PRIOR, None)  # the loss's frames have it
+        if move is None:  # it writes its move into a copy of what it reads, no action of td
+            move = self.prior(td.select(*self.prior.in_keys, ALIVE, strict=False))[ACTION]
         key = self.logits.out_keys[0]
         logits = self.logits(td.select(*self.logits.in_keys)).get(key)
         logits = logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1])
@@ -255,7 +262,8 @@ class RolloutPolicy(TensorDictModuleBase):
     """What ``actor`` (:func:`make_actor`) does in a rollout, with no gradient: its logits (and
     a residual actor's prior move), then a move drawn from its categorical (masked by the
     shield where the actor is) under RANDOM exploration, its most likely move otherwise, and
-    that move's log-probability, under the keys the actor writes; the actor's parameters.
+    that move's log-probability, under the keys the actor writes (a residual actor's prior
+    move under ``ROLLOUT_PRIOR`` too, which the loss reads); the actor's parameters.
 
     ``ProbabilisticActor`` builds a distribution object and walks its tensordicts at every
     call, which at the training's B = 10 costs more than its network (``docs/performance.md``).
@@ -271,7 +279,9 @@ class RolloutPolicy(TensorDictModuleBase):
         self.logits, sampler = actor[0], actor[1]
         self.masked = MASK in actor.in_keys
         self.in_keys = actor.in_keys
-        self.out_keys = [*self.logits.out_keys, ACTION, sampler.log_prob_key]
+        self.keeps_prior = PRIOR_ACTION in self.logits.out_keys
+        self.out_keys = [*self.logits.out_keys, *([ROLLOUT_PRIOR] if self.keeps_prior else []),
+                         ACTION, sampler.log_prob_key]
         self.default_interaction = sampler.default_interaction_type
         self.scores = self.probabilities
         if compile:
@@ -298,6 +308,8 @@ class RolloutPolicy(TensorDictModuleBase):
         else:  # the distribution's mode, as the actor's deterministic sample
             action = probs.argmax(-1)
         log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        if self.keeps_prior:
+            out.set(ROLLOUT_PRIOR, out.get(PRIOR_ACTION))
         return td.update(out).set(ACTION, action).set(self.out_keys[-1], log_prob)
 
 
@@ -357,5 +369,14 @@ def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
         done="done",
         terminated="terminated",
     )
-    loss.make_value_estimator(gamma=train_cfg.gamma, lmbda=train_cfg.lmbda)
+    # no value network: the estimator reads the values covrl.train.ppo_update writes
+    loss.make_value_estimator(gamma=train_cfg.gamma, lmbda=train_cfg.lmbda, value_network=None)
     return loss
+
+
+def make_optimizer(params, lr: float) -> torch.optim.Adam:
+    """Adam, fused: one kernel over all parameters instead of about ten tensor operations for
+    each, the same update to float rounding. A step of the paper's networks took 50 ms that
+    way on 2 cores, 6 ms fused (``recipe=covrl``'s: 6 ms, 0.8 ms), ``docs/performance.md``."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+

@@ -37,6 +37,7 @@ from covrl.models import (
     make_actor,
     make_critic,
     make_loss,
+    make_optimizer,
     prior_cross_entropy,
 )
 from covrl.runs import run_once, start
@@ -123,8 +124,12 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
         terms = (*terms, "loss_prior")
     data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
     with torch.no_grad():
-        loss_module.value_estimator(data, params=loss_module.critic_network_params,
-                                    target_params=loss_module.target_critic_network_params)
+        # the values of the states and of the next states in two calls, which the estimator
+        # reads (:func:`covrl.models.make_loss`): its own call stacks both into one batch
+        # first, a copy of every observation that took a third of its time
+        loss_module.critic_network(data)
+        loss_module.critic_network(data.get("next"))
+        loss_module.value_estimator(data)
     buffer.extend(data.exclude("next").reshape(-1))  # with GAE done the loss reads no next state
     losses = []
     for _ in range(train_cfg.epochs):
@@ -186,7 +191,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     policy = RolloutPolicy(actor, compile=env.step_compiled)  # the actor, for rollouts
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
-    optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.train.lr)
+    optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
     checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env,
                                     actor, loss_module, optim)
     iteration, frames = checkpoint.restore(cfg.train.resume)

@@ -27,7 +27,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
 from covrl.envs.shield import MASK
-from covrl.models import ACTION
+from covrl.models import ACTION, make_optimizer
 
 SEED_OFFSET = 1_000_003  # the controller's episodes start from other initial conditions
 HOLD = 4
@@ -97,7 +97,7 @@ def fit(actor, data: TensorDictBase, cfg, device) -> dict[str, float]:
     if MASK in data.keys(True):
         allowed = data.get(MASK).gather(-1, action.unsqueeze(-1)).squeeze(-1)
         data.set(ACTION, torch.where(allowed, action, HOLD))  # any allowed move; weight 0
-    optim = torch.optim.Adam(actor.parameters(), lr=cfg.train.lr)
+    optim = make_optimizer(actor.parameters(), cfg.train.lr)
     size = min(cfg.train.minibatch_size, data.shape[0])
     for _ in range(cfg.train.warm_start_epochs):
         losses = []

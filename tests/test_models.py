@@ -9,12 +9,14 @@ from covrl.models import (
     BAR,
     LAST_MOVE,
     PRIOR_ACTION,
+    ROLLOUT_PRIOR,
     AgentMLP,
     ResidualLogits,
     RolloutPolicy,
     make_actor,
     make_critic,
     make_loss,
+    make_optimizer,
     prior_cross_entropy,
 )
 
@@ -183,6 +185,34 @@ def test_a_residual_actor_adds_the_bonus_on_its_priors_move(cfg_of):
         ("agents", "alive")))["agents", "action"]).any()
 
 
+def test_a_residual_actor_reads_the_prior_move_the_rollout_policy_kept(cfg_of):
+    """On the rollout policy's frames (the loss's minibatches) the residual reads the prior's
+    move kept there instead of running its prior again: the same logits; another kept move
+    takes the bonus with it. The actor's own rollouts, which carry its outputs into the next
+    step's input, never give it a stale move."""
+    env = CoverageEnv(num_envs=4, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, seed=0, compile=False)
+    actor = make_actor(env, cfg_of("recipe=residual", "model.prior=formation_local").model,
+                       "cpu")
+    residual = next(m for m in actor.modules() if isinstance(m, ResidualLogits))
+    with torch.no_grad():
+        batch = env.rollout(8, RolloutPolicy(actor)).reshape(-1)
+        fresh = residual(batch.exclude(ROLLOUT_PRIOR, PRIOR_ACTION))
+        kept = residual(batch.clone())
+        other = (batch[ROLLOUT_PRIOR] + 1) % 5
+        planted = residual(batch.clone().set(ROLLOUT_PRIOR, other))
+        own = env.rollout(8, actor)
+        again = torch.stack([residual(own[:, t].exclude(PRIOR_ACTION))[PRIOR_ACTION]
+                             for t in range(8)], 1)
+    assert torch.equal(fresh[PRIOR_ACTION], batch[ROLLOUT_PRIOR])
+    assert (batch[ROLLOUT_PRIOR] != batch[ROLLOUT_PRIOR][0]).any()  # the moves vary
+    torch.testing.assert_close(kept["agents", "logits"], fresh["agents", "logits"])
+    shift = residual.bonus * (torch.nn.functional.one_hot(other, 5) -
+                              torch.nn.functional.one_hot(batch[ROLLOUT_PRIOR], 5))
+    torch.testing.assert_close(planted["agents", "logits"], fresh["agents", "logits"] + shift)
+    assert torch.equal(again, own[PRIOR_ACTION])
+
+
 @pytest.mark.parametrize(("override", "match"), [("model.prior=nobody", "model.prior"),
                                                  ("model.prior_logit=0", "model.prior_logit")])
 def test_a_bad_prior_is_refused(cfg_of, override, match):
@@ -257,9 +287,10 @@ def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(c
 @pytest.mark.parametrize("recipe", ["covrl", "paper"])
 def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
     """RolloutPolicy, as training collects with it: eager, it writes the actor's logits, prior
-    moves and, from the same generator state, the very moves the actor's distribution draws,
-    with their log-probabilities; compiled, the same to float32 tolerance and the same moves
-    (drawn and most likely), step after step, with the actor's parameters."""
+    moves (a second time under ROLLOUT_PRIOR) and, from the same generator state, the very
+    moves the actor's distribution draws, with their log-probabilities; compiled, the same to
+    float32 tolerance and the same moves (drawn and most likely), step after step, with the
+    actor's parameters."""
     cfg = cfg_of(f"recipe={recipe}")
     masked = recipe == "covrl"
     env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
@@ -270,7 +301,7 @@ def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
     assert {p.data_ptr() for p in compiled.parameters()} == {p.data_ptr()
                                                               for p in actor.parameters()}
     keys = list(actor.out_keys)
-    assert sorted(eager.out_keys) == sorted(keys)
+    assert sorted(eager.out_keys) == sorted(keys + ([ROLLOUT_PRIOR] if masked else []))
     td = env.reset()
     for mode in (ExplorationType.RANDOM, ExplorationType.DETERMINISTIC):
         with set_exploration_type(mode):
@@ -287,8 +318,29 @@ def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
                             torch.testing.assert_close(out[key], expected[key])
                         else:
                             assert torch.equal(out[key], expected[key]), (mode, t, key)
-                if masked:  # only allowed moves
+                if masked:  # only allowed moves; the prior's move kept for the loss
+                    assert torch.equal(outs[1][ROLLOUT_PRIOR], expected[PRIOR_ACTION])
                     assert expected["agents", "action_mask"].gather(
                         -1, expected["agents", "action"].unsqueeze(-1)).all()
                 td = env.step(outs[2])["next"]
     assert compiled.scores.fn is compiled.scores.compiled  # it compiled, no fallback
+
+
+def test_the_fused_optimizer_takes_adams_steps():
+    """make_optimizer's fused Adam: the parameters of 50 steps on the same gradients as
+    ``torch.optim.Adam``'s, to float32 rounding, and they moved."""
+    torch.manual_seed(0)
+    shapes = [(4, 30, 16), (4, 1, 16), (16, 5), (5,)]
+    start = [torch.randn(s) for s in shapes]
+    fused, plain = ([torch.nn.Parameter(p.clone()) for p in start] for _ in range(2))
+    optims = make_optimizer(fused, 1e-2), torch.optim.Adam(plain, lr=1e-2)
+    for _ in range(50):
+        grads = [torch.randn(s) for s in shapes]
+        for params, optim in zip((fused, plain), optims, strict=True):
+            for p, g in zip(params, grads, strict=True):
+                p.grad = g.clone()
+            optim.step()
+    for f, p, s in zip(fused, plain, start, strict=True):
+        torch.testing.assert_close(f, p)
+        assert (f - s).abs().max() > 0.1
+

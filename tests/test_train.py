@@ -175,7 +175,7 @@ def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
 def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     """``train.reward_scale`` scales what GAE reads, not the batch's rewards: the logged
     episode reward is each agent's raw eq. (8) summed over its episode, after the update."""
-    from covrl.models import make_critic, make_loss
+    from covrl.models import make_critic, make_loss, make_optimizer
     from covrl.train import episode_metrics, make_buffer, make_collector, ppo_update
 
     cfg = tiny_cfg("train.reward_scale=0.25")
@@ -188,8 +188,8 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     data = next(iter(collector))
     collector.shutdown()
     raw = data["next", "agents", "reward"].clone()
-    ppo_update(loss, torch.optim.Adam(loss.parameters()), make_buffer(frames, cfg.train, "cpu"),
-               data, cfg.train)
+    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr),
+               make_buffer(frames, cfg.train, "cpu"), data, cfg.train)
     assert torch.equal(data["next", "agents", "reward"], raw)
     assert torch.equal(data["next", "agents", "learning_reward"], raw * 0.25)
     per_agent = raw[..., 0].sum(1).mean(0)  # [N]: each env's one episode, then the mean
@@ -197,6 +197,39 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     for i, value in enumerate(per_agent.tolist()):
         assert metrics[f"episode_reward/agent_{i}"] == pytest.approx(value, rel=1e-6)
     assert abs(metrics["episode_reward/mean"]) > 1  # raw: the paper's terms are tens a step
+
+
+@pytest.mark.parametrize("overrides", [("algo=ippo",), ("algo=mappo", "recipe=covrl")])
+def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(overrides,
+                                                                             tiny_cfg):
+    """``ppo_update`` gives the estimator the values of the states and next states, which it
+    then only reads: the same advantages and targets as TorchRL's estimator calling the critic
+    itself, as TorchRL's reference script calls it."""
+    from covrl.models import make_critic, make_loss, make_optimizer
+    from covrl.train import make_buffer, make_collector, ppo_update
+
+    cfg = tiny_cfg(*overrides, "train.epochs=1")
+    env = make_train_env(cfg)
+    actor, critic = make_actor(env, cfg.model, "cpu"), make_critic(env, cfg.model, cfg.algo,
+                                                                    "cpu")
+    loss = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
+    frames = cfg.train.num_envs * cfg.env.max_steps
+    collector = make_collector(env, actor, frames, frames, "cpu")
+    data = next(iter(collector))
+    collector.shutdown()
+    reference = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
+    reference.make_value_estimator(gamma=cfg.train.gamma, lmbda=cfg.train.lmbda)
+    expected = data.clone()
+    expected.set(("next", "agents", "learning_reward"),
+                 expected["next", "agents", "reward"] * cfg.train.reward_scale)
+    with torch.no_grad():
+        reference.value_estimator(expected, params=reference.critic_network_params,
+                                  target_params=reference.target_critic_network_params)
+    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr),
+               make_buffer(frames, cfg.train, "cpu"), data, cfg.train)
+    assert expected["advantage"].abs().max() > 0
+    for key in ("advantage", "value_target", ("agents", "state_value")):
+        torch.testing.assert_close(data[key], expected[key])
 
 
 def test_training_compiles_its_env_under_auto(tiny_cfg):
