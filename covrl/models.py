@@ -379,4 +379,3 @@ def make_optimizer(params, lr: float) -> torch.optim.Adam:
     each, the same update to float rounding. A step of the paper's networks took 50 ms that
     way on 2 cores, 6 ms fused (``recipe=covrl``'s: 6 ms, 0.8 ms), ``docs/performance.md``."""
     return torch.optim.Adam(params, lr=lr, fused=True)
-

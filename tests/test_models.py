@@ -343,4 +343,3 @@ def test_the_fused_optimizer_takes_adams_steps():
     for f, p, s in zip(fused, plain, start, strict=True):
         torch.testing.assert_close(f, p)
         assert (f - s).abs().max() > 0.1
-
