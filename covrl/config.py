@@ -85,6 +85,7 @@ class TrainConfig:
     episodes: int = MISSING
     num_envs: int = MISSING
     lr: float = MISSING
+    lr_final: float | None = MISSING
     seed: int = MISSING
     gamma: float = MISSING
     lmbda: float = MISSING
@@ -258,6 +259,8 @@ def validate(cfg) -> None:
              f"each env)")
     for key in ("lr", "max_grad_norm", "reward_scale"):
         _require(t[key] > 0, f"train.{key}", t[key], "> 0")
+    _require(t.lr_final is None or t.lr_final >= 0, "train.lr_final", t.lr_final,
+             "null or >= 0")
     for key in ("gamma", "lmbda"):
         _require(0 <= t[key] <= 1, f"train.{key}", t[key], "in [0, 1]")
     _require(t.clip_epsilon > 0, "train.clip_epsilon", t.clip_epsilon, "> 0")

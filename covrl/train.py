@@ -99,16 +99,27 @@ def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuf
     )
 
 
-def entropy_coef(train_cfg, iteration: int) -> float:
-    """The entropy bonus of ``iteration`` (0-based): ``entropy_coef`` throughout, or falling
-    linearly from it to ``entropy_coef_final`` at the last iteration, so that the policy the
-    evaluation scores by its most likely move has learned to be near deterministic."""
-    final = train_cfg.entropy_coef_final
+def annealed(train_cfg, start: float, final: float | None, iteration: int) -> float:
+    """``start`` in every iteration (0-based) when ``final`` is None, else falling linearly
+    from ``start`` in the first iteration to ``final`` in the last."""
     if final is None:
-        return train_cfg.entropy_coef
+        return start
     last = train_cfg.episodes // train_cfg.num_envs - 1
     progress = min(iteration / last, 1.0) if last > 0 else 1.0
-    return train_cfg.entropy_coef + progress * (final - train_cfg.entropy_coef)
+    return start + progress * (final - start)
+
+
+def entropy_coef(train_cfg, iteration: int) -> float:
+    """The entropy bonus of ``iteration``: ``entropy_coef``, or falling to
+    ``entropy_coef_final``, so that the policy the evaluation scores by its most likely move
+    has learned to be near deterministic."""
+    return annealed(train_cfg, train_cfg.entropy_coef, train_cfg.entropy_coef_final, iteration)
+
+
+def learning_rate(train_cfg, iteration: int) -> float:
+    """The learning rate of ``iteration``: ``lr``, or falling to ``lr_final`` (PPO's annealed
+    learning rate, Schulman et al. 2017), so that the last updates move the policy least."""
+    return annealed(train_cfg, train_cfg.lr, train_cfg.lr_final, iteration)
 
 
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
@@ -214,6 +225,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
                     iteration >= cfg.train.warm_start_critic_iterations
                 loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
+                for group in optim.param_groups:
+                    group["lr"] = learning_rate(cfg.train, iteration)
                 losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
                 collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel()

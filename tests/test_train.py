@@ -15,14 +15,14 @@ import torch
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from covrl.checkpoint import load_checkpoint
+from covrl.checkpoint import TrainingCheckpoint, load_checkpoint
 from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
 from covrl.interrupt import StopRequest
 from covrl.models import make_actor
-from covrl.train import entropy_coef, make_train_env, train
+from covrl.train import entropy_coef, learning_rate, make_train_env, train
 
 
 def test_default_config_is_the_paper_preset(cfg_of):
@@ -71,6 +71,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
     ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
+    ("train.lr_final=-1e-4", "train.lr_final"),
     ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
     ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
@@ -287,6 +288,34 @@ def test_the_entropy_bonus_falls_linearly_to_its_final_value(tiny_cfg):
         [0.01, 0.0075, 0.005, 0.0025, 0.0])
     constant = tiny_cfg("train.entropy_coef=0.02")
     assert {entropy_coef(constant.train, i) for i in range(5)} == {0.02}
+
+
+def test_the_learning_rate_falls_linearly_to_its_final_value(tiny_cfg):
+    cfg = tiny_cfg("train.episodes=10", "train.num_envs=2", "train.lr=1e-3",
+                   "train.lr_final=2e-4")  # 5 iterations
+    assert [learning_rate(cfg.train, i) for i in range(5)] == pytest.approx(
+        [1e-3, 8e-4, 6e-4, 4e-4, 2e-4])
+    assert {learning_rate(tiny_cfg("train.lr=3e-4").train, i) for i in range(5)} == {3e-4}
+
+
+def test_an_annealed_learning_rate_of_zero_leaves_the_last_update_unmoved(tmp_path, tiny_cfg):
+    """With ``lr_final=0`` the last iteration's Adam steps move no parameter: the checkpoint
+    after the last iteration equals the one before it."""
+    cfg = tiny_cfg("train.episodes=12", "train.lr_final=0.0", "train.checkpoint_every=1")
+    iterations = cfg.train.episodes // cfg.train.num_envs
+    kept = {}
+    real_save = TrainingCheckpoint.save
+
+    def save(self, iteration, frames):
+        real_save(self, iteration, frames)
+        kept[iteration] = {k: v.clone() for k, v in self.actor.state_dict().items()}
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(TrainingCheckpoint, "save", save)
+        train(cfg, tmp_path)
+    before, last = kept[iterations - 1], kept[iterations]
+    assert all(torch.equal(before[k], last[k]) for k in last)
+    assert not all(torch.equal(kept[1][k], before[k]) for k in last)  # earlier ones moved
 
 
 def test_an_annealed_entropy_bonus_is_zero_in_the_last_update(tmp_path, tiny_cfg):

@@ -5,6 +5,7 @@ defaults:
 episodes: 500             # total frames = episodes * env.max_steps (the paper: 500)
 num_envs: 10              # parallel envs; one iteration = one episode in each
 lr: 0.001                 # the paper's learning rate
+lr_final: null            # null: constant; else lr falls linearly to this by the last iteration
 seed: 0
 gamma: 0.99
 lmbda: 0.95               # GAE lambda
