@@ -9,8 +9,8 @@ iteration) and, in the same run, two floors:
   compiled-or-not step, same outputs), stepped as many times with random actions, no policy;
 - **network floor**: the same network passes on random tensors of the same shapes, with no
   TorchRL around them: the actor's forward at every step (B envs), the critic's forward on
-  the batch and on its next states (GAE), then ``epochs`` x minibatches of actor and critic
-  forward and backward with an Adam step.
+  the batch and on the next states of its last steps (GAE), then ``epochs`` x minibatches
+  of actor and critic forward and backward with an Adam step.
 
 Each floor is the fastest of three repeats; the training is timed once, over
 ``--iterations`` iterations.
@@ -109,7 +109,7 @@ def network_floor(cfg, env, actor, critic, iterations: int) -> float:
             for _ in range(t):
                 actor_net(*step_inputs)
             critic_net(*batch_inputs)  # GAE: values of the states
-            critic_net(*batch_inputs)  # and of the next states
+            critic_net(*step_inputs)  # and of the batch's last next states
         for _ in range(cfg.train.epochs * (frames // minibatch)):
             loss = actor_net(*mb_inputs).square().mean() + critic_net(*mb_inputs).mean()
             loss.backward()

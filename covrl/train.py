@@ -122,6 +122,26 @@ def learning_rate(train_cfg, iteration: int) -> float:
     return annealed(train_cfg, train_cfg.lr, train_cfg.lr_final, iteration)
 
 
+def values_of_states(critic, data: TensorDictBase) -> None:
+    """The critic's values of the states and of the next states of ``data`` ``[B, T]``,
+    which the estimator reads (:func:`covrl.models.make_loss`); its own call stacks both into
+    one batch first, a copy of every observation that took a third of its time. A step's next
+    state is the state of the step after it unless its episode ended there (the collector
+    writes ``step_mdp`` of one into the other), so the critic runs on the states, then on the
+    next states only of the steps that end an episode or the batch: one pass over the batch,
+    not two."""
+    key = critic.out_keys[0]
+    value = critic(data).get(key)
+    nxt = data.get("next")
+    ends = nxt.get("done").reshape(data.shape).clone()
+    ends[:, -1] = True
+    next_value = torch.empty_like(value)
+    next_value[:, :-1] = value[:, 1:]
+    at = ends.nonzero(as_tuple=True)
+    next_value[at] = critic(nxt[at].select(*critic.in_keys)).get(key)
+    nxt.set(key, next_value)
+
+
 def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
                actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
@@ -135,11 +155,7 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
         terms = (*terms, "loss_prior")
     data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
     with torch.no_grad():
-        # the values of the states and of the next states in two calls, which the estimator
-        # reads (:func:`covrl.models.make_loss`): its own call stacks both into one batch
-        # first, a copy of every observation that took a third of its time
-        loss_module.critic_network(data)
-        loss_module.critic_network(data.get("next"))
+        values_of_states(loss_module.critic_network, data)
         loss_module.value_estimator(data)
     buffer.extend(data.exclude("next").reshape(-1))  # with GAE done the loss reads no next state
     losses = []

@@ -205,7 +205,8 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
                                                                              tiny_cfg):
     """``ppo_update`` gives the estimator the values of the states and next states, which it
     then only reads: the same advantages and targets as TorchRL's estimator calling the critic
-    itself, as TorchRL's reference script calls it."""
+    itself, as TorchRL's reference script calls it. The batch holds one episode and three
+    steps of each env: an episode ends inside it, and its last next states follow no step."""
     from covrl.models import make_critic, make_loss, make_optimizer
     from covrl.train import make_buffer, make_collector, ppo_update
 
@@ -214,10 +215,12 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
     actor, critic = make_actor(env, cfg.model, "cpu"), make_critic(env, cfg.model, cfg.algo,
                                                                     "cpu")
     loss = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
-    frames = cfg.train.num_envs * cfg.env.max_steps
+    frames = cfg.train.num_envs * (cfg.env.max_steps + 3)
     collector = make_collector(env, actor, frames, frames, "cpu")
     data = next(iter(collector))
     collector.shutdown()
+    assert data["next", "done"][:, cfg.env.max_steps - 1].all()
+    assert not data["next", "done"][:, -1].any()
     reference = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
     reference.make_value_estimator(gamma=cfg.train.gamma, lmbda=cfg.train.lmbda)
     expected = data.clone()
@@ -229,7 +232,8 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
     ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr),
                make_buffer(frames, cfg.train, "cpu"), data, cfg.train)
     assert expected["advantage"].abs().max() > 0
-    for key in ("advantage", "value_target", ("agents", "state_value")):
+    for key in ("advantage", "value_target", ("agents", "state_value"),
+                ("next", "agents", "state_value")):
         torch.testing.assert_close(data[key], expected[key])
 
 
