@@ -24,6 +24,13 @@ def load_checkpoint(path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
+def selected_actor(checkpoint: dict) -> dict:
+    """The actor weights a saved training run stands for: those its checkpoint selection
+    picked (:mod:`covrl.select`) where it selects, else the last iteration's."""
+    best = (checkpoint.get("selection") or {}).get("best")
+    return best["actor"] if best is not None else checkpoint["actor"]
+
+
 def rng_states() -> dict:
     return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
             "python": random.getstate()}
@@ -37,12 +44,15 @@ def restore_rng_states(states: dict) -> None:
 
 class TrainingCheckpoint:
     """Everything a training run needs to continue where it stopped: the actor, the loss
-    module (critic, value normalisation), the optimiser, the counters, every RNG state and the
-    env's generator, with the resolved config (which rebuilds the actor for evaluation)."""
+    module (critic, value normalisation), the optimiser, the counters, every RNG state, the
+    env's generator and the checkpoint selection's scores and best weights
+    (:class:`covrl.select.Selection`), with the resolved config (which rebuilds the actor for
+    evaluation)."""
 
-    def __init__(self, path: Path, cfg, env, actor, loss_module, optim):
+    def __init__(self, path: Path, cfg, env, actor, loss_module, optim, selection):
         self.path, self.cfg = Path(path), cfg
         self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
+        self.selection = selection
 
     def restore(self, resume: str | None) -> tuple[int, int]:
         """Load ``resume`` (or this run's own checkpoint, if it left one); returns
@@ -55,6 +65,7 @@ class TrainingCheckpoint:
         self.optim.load_state_dict(saved["optimizer"])
         restore_rng_states(saved["rng"])
         self.env.set_rng_state(saved["env_rng"])
+        self.selection.load_state_dict(saved.get("selection"))
         return saved["iteration"], saved["frames"]
 
     def save(self, iteration: int, frames: int) -> None:
@@ -62,4 +73,5 @@ class TrainingCheckpoint:
                         loss_module=self.loss_module.state_dict(),
                         optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
                         rng=rng_states(), env_rng=self.env.rng_state(),
+                        selection=self.selection.state_dict(),
                         config=OmegaConf.to_container(self.cfg, resolve=True))

@@ -99,6 +99,9 @@ class TrainConfig:
     max_grad_norm: float = MISSING
     reward_scale: float = MISSING
     value_norm: bool = MISSING
+    select_every: int = MISSING
+    select_episodes: int = MISSING
+    select_seed: int = MISSING
     checkpoint_every: int = MISSING
     resume: str | None = MISSING
     warm_start: str | None = MISSING
@@ -259,6 +262,12 @@ def validate(cfg) -> None:
              f"each env)")
     for key in ("lr", "max_grad_norm", "reward_scale"):
         _require(t[key] > 0, f"train.{key}", t[key], "> 0")
+    _require(t.select_every >= 0, "train.select_every", t.select_every,
+             ">= 0 (0: no selection)")
+    _require(t.select_episodes >= 1, "train.select_episodes", t.select_episodes, ">= 1")
+    _require(not t.select_every or t.select_seed != cfg.eval.seed, "train.select_seed",
+             t.select_seed, f"other than eval.seed={cfg.eval.seed} (a policy is not picked "
+             f"on the start states it is scored on)")
     _require(t.lr_final is None or t.lr_final >= 0, "train.lr_final", t.lr_final,
              "null or >= 0")
     for key in ("gamma", "lmbda"):

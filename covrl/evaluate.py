@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from covrl import config as config_module
 from covrl.atomic import write_atomic, write_json_atomic
-from covrl.checkpoint import load_checkpoint
+from covrl.checkpoint import load_checkpoint, selected_actor
 from covrl.config import CONF_DIR, env_kwargs
 from covrl.envs import CoverageEnv, dynamics
 from covrl.metrics import cluster_fractions, connectivity_score, table1_awareness
@@ -39,7 +39,8 @@ def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
 
 
 def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
-    """The saved actor, rebuilt from the saved config on ``device``; returns
+    """The saved actor (the selected one where the run selects, :mod:`covrl.select`), rebuilt
+    from the saved config on ``device``; returns
     ``(actor, run_cfg)``. ``env_overrides`` (e.g. ``{"n_agents": 6}``) change the env it is
     built for, and ``run_cfg.env`` with them: a policy trained on N agents run on M. Raises
     a ``ValueError`` saying why when the saved weights do not fit that env."""
@@ -48,7 +49,7 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     cfg.env = OmegaConf.merge(cfg.env, dict(env_overrides or {}))
     probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
     actor = make_actor(probe, cfg.model, device)
-    saved, built = checkpoint["actor"], actor.state_dict()
+    saved, built = selected_actor(checkpoint), actor.state_dict()
     misfit = [k for k in built if k not in saved or saved[k].shape != built[k].shape]
     if misfit:
         changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})

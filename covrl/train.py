@@ -41,6 +41,7 @@ from covrl.models import (
     prior_cross_entropy,
 )
 from covrl.runs import run_once, start
+from covrl.select import Selection
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
@@ -219,8 +220,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
+    selection = Selection(cfg, actor, device, compile=env.step_compiled)
     checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env,
-                                    actor, loss_module, optim)
+                                    actor, loss_module, optim, selection)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
     if cfg.train.warm_start and iteration == 0:  # a resumed run was warm-started already
@@ -248,6 +250,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 iteration, frames = iteration + 1, frames + data.numel()
                 log_iteration(logger, bar, data, losses, frames,
                               (collected - tick, time.perf_counter() - collected))
+                if selection.due(iteration):
+                    logger.log_scalar("validation/mean_awareness", selection(iteration),
+                                      step=frames)
                 if iteration % cfg.train.checkpoint_every == 0:
                     checkpoint.save(iteration, frames)
                 if stop:  # asked during this iteration: its update is done, so stop here
@@ -268,9 +273,11 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
             flush()
         stop.end()
 
+    selection.apply()  # the selected actor, where the run selects one
     # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
     result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
-    return {**result, "recipe": cfg.recipe, "frames": frames, "iterations": iteration}
+    return {**result, **selection.summary(), "recipe": cfg.recipe, "frames": frames,
+            "iterations": iteration}
 
 
 config_module.register()

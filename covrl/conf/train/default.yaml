@@ -19,6 +19,9 @@ minibatch_size: 1000      # frames per minibatch
 max_grad_norm: 1.0
 reward_scale: 0.01        # rewards are multiplied by this for learning only (logs stay raw)
 value_norm: true          # PopArt normalisation of the critic targets
+select_every: 0           # 0: the run's policy is its last actor; else the actor is scored on validation start states every this many iterations (and after the last) and the best is kept
+select_episodes: 20       # validation start states (episodes) of each score
+select_seed: 3000         # their seed, distinct from eval.seed
 checkpoint_every: 5       # iterations between checkpoints (also one at the end and on Ctrl-C)
 resume: null              # path of a checkpoint to continue from
 warm_start: null          # null, or a baseline (greedy, formation ...) whose moves the actor clones first

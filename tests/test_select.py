@@ -1,0 +1,102 @@
+"""Checkpoint selection: the best-scoring actor on validation start states is the run's."""
+
+import json
+
+import pytest
+import torch
+
+from covrl import select
+from covrl.checkpoint import load_checkpoint
+from covrl.config import env_kwargs, validate
+from covrl.envs import CoverageEnv
+from covrl.evaluate import evaluate, make_eval_env, policy_from_checkpoint
+from covrl.models import RolloutPolicy, make_actor
+from covrl.select import Selection
+from covrl.train import train
+
+
+def tiny_selection(tiny_cfg, *overrides):
+    cfg = tiny_cfg("train.select_every=1", *overrides)
+    env = CoverageEnv(num_envs=1, **env_kwargs(cfg.env, compile=False))
+    actor = make_actor(env, cfg.model, "cpu")
+    return cfg, actor, Selection(cfg, actor, "cpu", compile=False)
+
+
+def test_the_best_score_keeps_its_weights_and_apply_loads_them(tiny_cfg, monkeypatch):
+    cfg, actor, selection = tiny_selection(tiny_cfg)
+    scores = iter([0.5, 0.7, 0.6])
+    monkeypatch.setattr(select, "summarise", lambda *a: {"mean_awareness": next(scores)})
+    weights = []
+    for iteration in (1, 2, 3):
+        with torch.no_grad():
+            for p in actor.parameters():
+                p.fill_(iteration)  # tag the weights of each iteration
+        weights.append({k: v.clone() for k, v in actor.state_dict().items()})
+        selection(iteration)
+    assert selection.history == [(1, 0.5), (2, 0.7), (3, 0.6)]
+    assert selection.summary()["selected_iteration"] == 2
+    selection.apply()
+    assert all(torch.equal(actor.state_dict()[k], weights[1][k]) for k in weights[1])
+
+
+def test_a_score_is_the_evaluation_of_the_actor_on_the_validation_start_states(tiny_cfg):
+    """The same number ``evaluate`` gives with ``select_seed`` and ``select_episodes`` as the
+    evaluation's, whatever was scored before: every score starts from the same states."""
+    cfg, actor, selection = tiny_selection(tiny_cfg, "train.select_episodes=3",
+                                           "train.select_seed=7")
+    first, again = selection(1), selection(2)
+    validation_cfg = cfg.eval.copy()
+    validation_cfg.update(episodes=3, seed=7)
+    expected = evaluate(RolloutPolicy(actor.eval()), cfg.env, validation_cfg, "cpu",
+                        progress=False)["mean_awareness"]
+    assert first == again == pytest.approx(expected, abs=1e-6)
+    # and they are not the evaluation's start states
+    validation = selection.env.reset()["agents", "position"]
+    evaluation = make_eval_env(cfg.env, cfg.eval).reset()["agents", "position"]
+    assert not torch.equal(validation[:2], evaluation[:2])
+
+
+def test_a_run_reports_and_evaluates_the_actor_it_selected(tmp_path, tiny_cfg):
+    cfg = tiny_cfg("train.select_every=1", "train.episodes=12")  # 3 iterations
+    result = train(cfg, tmp_path)
+    scores = [score for _, score in result["validation_awareness"]]
+    assert [i for i, _ in result["validation_awareness"]] == [1, 2, 3]
+    assert result["selected_validation_awareness"] == max(scores)
+    assert scores[result["selected_iteration"] - 1] == max(scores)
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    actor, run_cfg = policy_from_checkpoint(saved)
+    best = saved["selection"]["best"]["actor"]
+    assert all(torch.equal(actor.state_dict()[k], best[k]) for k in best)
+    # covrl-evaluate of the checkpoint gives the run's own evaluation
+    again = evaluate(RolloutPolicy(actor), run_cfg.env, run_cfg.eval, "cpu", progress=False)
+    assert again["mean_awareness"] == pytest.approx(result["mean_awareness"], abs=1e-6)
+    assert json.loads((tmp_path / "results.json").read_text())["selected_iteration"] == \
+        result["selected_iteration"]
+
+
+def test_without_selection_nothing_is_scored_and_the_last_actor_is_the_runs(tmp_path,
+                                                                           tiny_cfg):
+    result = train(tiny_cfg(), tmp_path)
+    assert "selected_iteration" not in result
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert saved["selection"]["best"] is None
+    actor, _ = policy_from_checkpoint(saved)
+    assert all(torch.equal(actor.state_dict()[k], saved["actor"][k]) for k in saved["actor"])
+
+
+def test_a_resumed_run_keeps_the_scores_of_the_first(tmp_path, tiny_cfg):
+    train(tiny_cfg("train.select_every=1", "train.episodes=8"), tmp_path / "a")
+    ckpt = tmp_path / "a" / "checkpoints" / "last.pt"
+    first = load_checkpoint(ckpt)["selection"]["history"]
+    resumed = train(tiny_cfg("train.select_every=1", "train.episodes=16",
+                             f"train.resume={ckpt}"), tmp_path / "b")
+    history = [tuple(h) for h in resumed["validation_awareness"]]
+    assert history[:2] == [tuple(h) for h in first] and [i for i, _ in history] == [1, 2, 3, 4]
+
+
+def test_the_validation_seed_must_not_be_the_evaluations(tiny_cfg):
+    with pytest.raises(ValueError, match=r"train\.select_seed"):
+        validate(tiny_cfg("train.select_every=5", "train.select_seed=1000", "eval.seed=1000"))
+    validate(tiny_cfg("train.select_seed=1000", "eval.seed=1000"))  # selection off: no matter
+    with pytest.raises(ValueError, match=r"train\.select_every"):
+        validate(tiny_cfg("train.select_every=-1"))
