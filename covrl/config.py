@@ -92,6 +92,7 @@ class TrainConfig:
     clip_epsilon: float = MISSING
     entropy_coef: float = MISSING
     entropy_coef_final: float | None = MISSING
+    explorers: str = MISSING
     critic_coef: float = MISSING
     prior_coef: float = MISSING
     epochs: int = MISSING
@@ -200,6 +201,7 @@ class BaselineRunConfig(RunConfig):
 ALGOS = {"ippo": False, "mappo": True}  # name -> centralised critic
 ACTIVATIONS = ("relu", "tanh")
 LOGGERS = ("tensorboard", "csv")
+EXPLORERS = ("all", "one")  # train.explorers: which agents sample their moves in training
 
 
 def register() -> None:
@@ -262,6 +264,7 @@ def validate(cfg) -> None:
              f"each env)")
     for key in ("lr", "max_grad_norm", "reward_scale"):
         _require(t[key] > 0, f"train.{key}", t[key], "> 0")
+    _require(t.explorers in EXPLORERS, "train.explorers", t.explorers, f"one of {EXPLORERS}")
     _require(t.select_every >= 0, "train.select_every", t.select_every,
              ">= 0 (0: no selection)")
     _require(t.select_episodes >= 1, "train.select_episodes", t.select_episodes, ">= 1")

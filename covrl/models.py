@@ -43,6 +43,7 @@ ROLLOUT_PRIOR = ("agents", "rollout_prior")
 LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's previous move
 # eq. (8) times train.reward_scale, what GAE reads (covrl.train.ppo_update writes it)
 LEARNING_REWARD = ("agents", "learning_reward")
+EXPLORER = ("agents", "explorer")  # with train.explorers=one: the agent of its env that sampled
 BAR = 1e4  # taken off a barred move's logit: never its argmax, sampled with p < e^-1000
 
 
@@ -272,16 +273,23 @@ class RolloutPolicy(TensorDictModuleBase):
     ``torch.compile`` (one graph per batch shape, :class:`~covrl.envs.compiled.Compiled`).
     The draw stays outside it: ``torch.multinomial`` on torch's default generator, the call
     the actor's distribution makes, so the eager policy draws the actor's very moves. The loss
-    still runs ``actor``, whose ratio to these log-probabilities starts at 1."""
+    still runs ``actor``, whose ratio to these log-probabilities starts at 1.
 
-    def __init__(self, actor: ProbabilisticActor, compile: bool = False):
+    With ``one_explorer`` (``train.explorers=one``), under RANDOM exploration one agent of
+    each env, drawn anew each step, samples its move and the others take their most likely
+    one, as the whole team does when it is evaluated; ``EXPLORER`` marks the agent that
+    sampled, and the loss learns from its frames only (:func:`make_loss`)."""
+
+    def __init__(self, actor: ProbabilisticActor, compile: bool = False,
+                 one_explorer: bool = False):
         super().__init__()
+        self.one_explorer = one_explorer
         self.logits, sampler = actor[0], actor[1]
         self.masked = MASK in actor.in_keys
         self.in_keys = actor.in_keys
         self.keeps_prior = PRIOR_ACTION in self.logits.out_keys
         self.out_keys = [*self.logits.out_keys, *([ROLLOUT_PRIOR] if self.keeps_prior else []),
-                         ACTION, sampler.log_prob_key]
+                         *([EXPLORER] if one_explorer else []), ACTION, sampler.log_prob_key]
         self.default_interaction = sampler.default_interaction_type
         self.scores = self.probabilities
         if compile:
@@ -302,11 +310,19 @@ class RolloutPolicy(TensorDictModuleBase):
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         out, normalised, probs = self.scores(td.select(*self.in_keys))
+        mode = probs.argmax(-1)  # the distribution's mode, as the actor's deterministic sample
+        action = mode
         if (exploration_type() or self.default_interaction) is ExplorationType.RANDOM:
             flat = probs.reshape(-1, probs.shape[-1])
             action = torch.multinomial(flat, 1, True).reshape(probs.shape[:-1])
-        else:  # the distribution's mode, as the actor's deterministic sample
-            action = probs.argmax(-1)
+            if self.one_explorer:  # [..., N]: one agent per env samples, the others do not
+                agents = probs.shape[-2]
+                pick = torch.randint(agents, probs.shape[:-2], device=probs.device)
+                explorer = nn.functional.one_hot(pick, agents).bool()
+                action = torch.where(explorer, action, mode)
+                out.set(EXPLORER, explorer)
+        elif self.one_explorer:
+            out.set(EXPLORER, torch.zeros(mode.shape, dtype=torch.bool, device=mode.device))
         log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
         if self.keeps_prior:
             out.set(ROLLOUT_PRIOR, out.get(PRIOR_ACTION))
@@ -369,6 +385,8 @@ def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
         done="done",
         terminated="terminated",
     )
+    if train_cfg.explorers == "one":  # only the agent that sampled (RolloutPolicy) learns
+        loss.loss_mask_key = EXPLORER
     # no value network: the estimator reads the values covrl.train.ppo_update writes
     loss.make_value_estimator(gamma=train_cfg.gamma, lmbda=train_cfg.lmbda, value_network=None)
     return loss

@@ -216,7 +216,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, device)
-    policy = RolloutPolicy(actor, compile=env.step_compiled)  # the actor, for rollouts
+    policy = RolloutPolicy(actor, compile=env.step_compiled,  # the actor, for rollouts
+                           one_explorer=cfg.train.explorers == "one")
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)

@@ -7,7 +7,9 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from covrl.envs import CoverageEnv
 from covrl.models import (
     BAR,
+    EXPLORER,
     LAST_MOVE,
+    LEARNING_REWARD,
     PRIOR_ACTION,
     ROLLOUT_PRIOR,
     AgentMLP,
@@ -343,3 +345,69 @@ def test_the_fused_optimizer_takes_adams_steps():
     for f, p, s in zip(fused, plain, start, strict=True):
         torch.testing.assert_close(f, p)
         assert (f - s).abs().max() > 0.1
+
+
+def test_with_one_explorer_one_agent_per_env_samples_and_the_others_take_the_mode(cfg_of):
+    """train.explorers=one: under RANDOM exploration exactly one agent of each env, drawn
+    anew each step (every agent in turn over many steps), may leave its most likely move;
+    the others take it; DETERMINISTIC marks no explorer."""
+    cfg = cfg_of("recipe=covrl")
+    env = CoverageEnv(num_envs=4, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, last_move=True, seed=0, compile=False)
+    torch.manual_seed(0)
+    actor = make_actor(env, cfg.model, "cpu")
+    policy = RolloutPolicy(actor, one_explorer=True)
+    td, chosen, left_mode = env.reset(), torch.zeros(3), 0
+    with set_exploration_type(ExplorationType.RANDOM):
+        for _ in range(200):
+            out = policy(td.clone())
+            explorer = out[EXPLORER]
+            assert explorer.shape == (4, 3) and (explorer.sum(-1) == 1).all()
+            mode = out["agents", "logits"].masked_fill(~out["agents", "action_mask"],
+                                                       float("-inf")).argmax(-1)
+            assert torch.equal(out["agents", "action"][~explorer], mode[~explorer])
+            left_mode += int((out["agents", "action"] != mode)[explorer].sum())
+            chosen += explorer.sum(0)
+            td = env.step(out)["next"]
+    assert left_mode > 0 and (chosen > 200 * 4 / 3 * 0.8).all()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert not policy(td.clone())[EXPLORER].any()
+
+
+def test_with_one_explorer_the_loss_learns_from_the_explorers_frames_only(tiny_cfg):
+    """The loss reads EXPLORER as its mask: what the other agents' frames hold changes none
+    of its terms; what the explorers' hold does. (Without PopArt, whose statistics of the
+    value targets count every agent's.)"""
+    from covrl.train import make_collector, make_train_env, values_of_states
+
+    cfg = tiny_cfg("recipe=covrl", "train.explorers=one", "train.value_norm=false")
+    env = make_train_env(cfg)
+    actor, critic = make_actor(env, cfg.model, "cpu"), make_critic(env, cfg.model, cfg.algo,
+                                                                    "cpu")
+    loss = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
+    frames = cfg.train.num_envs * cfg.env.max_steps
+    collector = make_collector(env, RolloutPolicy(actor, one_explorer=True), frames, frames,
+                               "cpu")
+    data = next(iter(collector))
+    collector.shutdown()
+    data.set(("next", *LEARNING_REWARD), data["next", "agents", "reward"])
+    with torch.no_grad():
+        values_of_states(critic, data)
+        loss.value_estimator(data)
+    batch = data.exclude("next").reshape(-1)
+    explorer = batch[EXPLORER]
+    assert explorer.any() and not explorer.all()
+    terms = ("loss_objective", "loss_critic", "loss_entropy")
+
+    def losses(td):
+        out = loss(td)
+        return torch.stack([out[k] for k in terms])
+
+    noise = torch.randn(batch["agents", "action_log_prob"].shape)
+    others = batch.clone()
+    others["agents", "action_log_prob"] += noise * ~explorer  # the old log-probs
+    others["value_target"] += noise.unsqueeze(-1) * ~explorer.unsqueeze(-1)
+    torch.testing.assert_close(losses(others), losses(batch))
+    explorers = batch.clone()
+    explorers["agents", "action_log_prob"] += noise * explorer
+    assert not torch.allclose(losses(explorers)[0], losses(batch)[0])

@@ -72,6 +72,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.reward_scale=0", "train.reward_scale"),
     ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
     ("train.lr_final=-1e-4", "train.lr_final"),
+    ("train.explorers=two", "train.explorers"),
     ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
     ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior

@@ -12,6 +12,7 @@ lmbda: 0.95               # GAE lambda
 clip_epsilon: 0.2
 entropy_coef: 0.01
 entropy_coef_final: null  # null: constant; else entropy_coef falls linearly to this by the last iteration
+explorers: all            # all: every agent samples its move in training; one: one agent of each env, the others take their most likely move
 critic_coef: 1.0
 prior_coef: 0.0           # with model.prior: weight of -log pi(prior's move) in the actor's loss
 epochs: 4                 # PPO epochs per iteration
