@@ -77,4 +77,3 @@ class Selection:
         state = state or {"history": [], "best": None}
         self.history = [tuple(h) for h in state["history"]]
         self.best = state["best"]
-
