@@ -310,8 +310,6 @@ class RolloutPolicy(TensorDictModuleBase):
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         out, normalised, probs = self.scores(td.select(*self.in_keys))
-        mode = probs.argmax(-1)  # the distribution's mode, as the actor's deterministic sample
-        action = mode
         if (exploration_type() or self.default_interaction) is ExplorationType.RANDOM:
             flat = probs.reshape(-1, probs.shape[-1])
             action = torch.multinomial(flat, 1, True).reshape(probs.shape[:-1])
@@ -319,10 +317,12 @@ class RolloutPolicy(TensorDictModuleBase):
                 agents = probs.shape[-2]
                 pick = torch.randint(agents, probs.shape[:-2], device=probs.device)
                 explorer = nn.functional.one_hot(pick, agents).bool()
-                action = torch.where(explorer, action, mode)
+                action = torch.where(explorer, action, probs.argmax(-1))
                 out.set(EXPLORER, explorer)
-        elif self.one_explorer:
-            out.set(EXPLORER, torch.zeros(mode.shape, dtype=torch.bool, device=mode.device))
+        else:  # the distribution's mode, as the actor's deterministic sample
+            action = probs.argmax(-1)
+            if self.one_explorer:  # nobody explores
+                out.set(EXPLORER, torch.zeros_like(action, dtype=torch.bool))
         log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
         if self.keeps_prior:
             out.set(ROLLOUT_PRIOR, out.get(PRIOR_ACTION))
