@@ -31,11 +31,13 @@ from covrl.models import make_actor
 from covrl.runs import start, table1_row
 
 
-def make_eval_env(env_cfg, eval_cfg, device="cpu") -> CoverageEnv:
+def make_eval_env(env_cfg, eval_cfg, device="cpu", **overrides) -> CoverageEnv:
     """One env per evaluation episode, so the episodes start from distinct initial
-    conditions drawn from ``eval.seed``."""
+    conditions drawn from ``eval.seed``; ``overrides`` are more ``CoverageEnv`` arguments
+    (e.g. ``compile``)."""
     return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device,
-                       **env_kwargs(env_cfg, collision_resolution=eval_cfg.collision_resolution))
+                       **env_kwargs(env_cfg, collision_resolution=eval_cfg.collision_resolution,
+                                    **overrides))
 
 
 def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):

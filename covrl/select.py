@@ -14,9 +14,10 @@ policy can fall back to it.
 
 from __future__ import annotations
 
-from covrl.config import env_kwargs
-from covrl.envs import CoverageEnv, dynamics
-from covrl.evaluate import rollout_statistics, summarise
+from omegaconf import OmegaConf
+
+from covrl.envs import dynamics
+from covrl.evaluate import make_eval_env, rollout_statistics, summarise
 from covrl.models import RolloutPolicy
 
 
@@ -33,10 +34,9 @@ class Selection:
         self.history: list[tuple[int, float]] = []  # (iteration, validation mean awareness)
         self.best: dict | None = None  # {"iteration", "score", "actor"}: the best so far
         if self.every:
-            self.env = CoverageEnv(
-                num_envs=cfg.train.select_episodes, seed=self.seed, device=device,
-                **env_kwargs(cfg.env, compile=compile,
-                             collision_resolution=cfg.eval.collision_resolution))
+            validation = OmegaConf.merge(cfg.eval, {"episodes": cfg.train.select_episodes,
+                                                    "seed": self.seed})
+            self.env = make_eval_env(cfg.env, validation, device, compile=compile)
             self.policy = RolloutPolicy(actor, compile=compile)
             self.free = dynamics.free_cells(self.env.params, "cpu").flatten()
 
