@@ -237,6 +237,11 @@ def env_kwargs(env_cfg, **overrides) -> dict:
     return {**kwargs, "grid_size": tuple(kwargs["grid_size"]), **overrides}
 
 
+def iterations(train_cfg) -> int:
+    """A run's PPO iterations: each collects one episode in each of ``train.num_envs`` envs."""
+    return train_cfg.episodes // train_cfg.num_envs
+
+
 def _require(ok: bool, key: str, value, allowed: str) -> None:
     if not ok:
         raise ValueError(f"config {key}={value!r} is not allowed: {key} must be {allowed}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from omegaconf import OmegaConf
 
+from covrl.config import iterations
 from covrl.envs import dynamics
 from covrl.evaluate import make_eval_env, rollout_statistics, summarise
 from covrl.models import RolloutPolicy
@@ -29,7 +30,7 @@ class Selection:
     env is: a run scores them tens of times."""
 
     def __init__(self, cfg, actor, device, compile: bool):
-        self.every, self.last = cfg.train.select_every, cfg.train.episodes // cfg.train.num_envs
+        self.every, self.last = cfg.train.select_every, iterations(cfg.train)
         self.seed, self.actor = cfg.train.select_seed, actor
         self.history: list[tuple[int, float]] = []  # (iteration, validation mean awareness)
         self.best: dict | None = None  # {"iteration", "score", "actor"}: the best so far

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from covrl import config as config_module
 from covrl import warm_start
 from covrl.checkpoint import TrainingCheckpoint
-from covrl.config import CONF_DIR, env_kwargs, validate
+from covrl.config import CONF_DIR, env_kwargs, iterations, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import MAPS
 from covrl.envs.dynamics import REWARD_TERMS
@@ -105,7 +105,7 @@ def annealed(train_cfg, start: float, final: float | None, iteration: int) -> fl
     from ``start`` in the first iteration to ``final`` in the last."""
     if final is None:
         return start
-    last = train_cfg.episodes // train_cfg.num_envs - 1
+    last = iterations(train_cfg) - 1
     progress = min(iteration / last, 1.0) if last > 0 else 1.0
     return start + progress * (final - start)
 
