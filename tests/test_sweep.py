@@ -65,5 +65,23 @@ def test_the_training_app_returns_its_objective(tmp_path, tiny_overrides):
            "train.epochs=1", "threads=1"]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
     best = (tmp_path / "optimization_results.yaml").read_text()
-    result = json.loads((tmp_path / "trial0" / "results.json").read_text())
+    [trial] = tmp_path.glob("*/results.json")
+    result = json.loads(trial.read_text())
     assert f"best_value: {result['mean_awareness']}" in best
+    assert trial.parent.name.startswith(f"lr{result['config']['train']['lr']}_")
+
+
+def test_a_tuning_search_cut_short_resumes(tmp_path, tiny_overrides):
+    """The same command again replays the seeded sampler: the finished trial returns its
+    results.json unchanged, and the search goes on with a new one."""
+    def search(trials):
+        cmd = [sys.executable, "-m", "covrl.train", "-m", "experiment=tune",
+               f"hydra.sweeper.n_trials={trials}", f"hydra.sweep.dir={tmp_path}",
+               *tiny_overrides(), "train.epochs=1", "threads=1"]
+        subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+        return {p: p.stat().st_mtime_ns for p in tmp_path.glob("*/results.json")}
+
+    first = search(1)
+    second = search(2)
+    assert len(first) == 1 and len(second) == 2
+    assert all(second[p] == stamp for p, stamp in first.items())

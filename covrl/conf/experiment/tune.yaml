@@ -4,7 +4,10 @@
 #   covrl-train -m experiment=tune recipe=shared env.n_agents=4 env.comm_range=5 threads=1
 #   covrl-train -m experiment=tune hydra.sweeper.n_trials=60 hydra/launcher=local
 # Tune on configurations outside Table I and check the result on others. Each search is a new
-# study in its own dir (optimization_results.yaml there holds the best parameters).
+# study in its own dir (optimization_results.yaml there holds the best parameters). A trial's
+# dir is named by its parameters, so the same command with the same hydra.sweep.dir resumes a
+# search cut short: the seeded sampler proposes the same trials again, the finished ones return
+# their results.json and the interrupted one resumes from its checkpoint (experiments/tune.sh).
 defaults:
   - override /hydra/sweeper: optuna
 
@@ -12,7 +15,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/tune/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: trial${hydra.job.num}
+    subdir: lr${train.lr}_epochs${train.epochs}_ent${train.entropy_coef}_mb${train.minibatch_size}_lmbda${train.lmbda}_clip${train.clip_epsilon}_vnorm${train.value_norm}
   sweeper:
     direction: maximize
     study_name: covrl_ppo
