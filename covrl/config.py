@@ -78,6 +78,7 @@ class ModelConfig:
     prior: str | None = MISSING
     prior_logit: float = MISSING
     no_reversal: bool = MISSING
+    input_norm: bool = MISSING
 
 
 @dataclass

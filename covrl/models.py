@@ -72,15 +72,49 @@ class ConvEncoder(nn.Module):
         return out.reshape(*lead, n, -1)
 
 
+class InputNorm(nn.Module):
+    """Input normalisation (``model.input_norm``): each feature less its running mean, over
+    its running standard deviation, clipped to +-``CLIP``, as Stable-Baselines3's
+    ``VecNormalize`` normalises observations. The statistics cover every frame of every agent
+    passed to :meth:`update` (the training loop's collected batches, Chan et al.'s parallel
+    update of mean and variance); before the first update it is the identity. They are
+    buffers, so a checkpoint holds them and an evaluation reads the training's last ones."""
+
+    CLIP, EPS = 10.0, 1e-8
+
+    def __init__(self, n_features: int, device=None):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(n_features, device=device))
+        self.register_buffer("var", torch.ones(n_features, device=device))
+        self.register_buffer("count", torch.zeros((), device=device))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """Add the frames ``x`` ``[..., F]`` to the statistics (in place)."""
+        x = x.reshape(-1, x.shape[-1]).to(self.mean.dtype)
+        n = x.shape[0]
+        batch_var, batch_mean = torch.var_mean(x, 0, correction=0)
+        delta, total = batch_mean - self.mean, self.count + n
+        m2 = self.var * self.count + batch_var * n + delta.square() * self.count * n / total
+        self.mean.add_(delta * n / total)
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return ((x - self.mean) * torch.rsqrt(self.var + self.EPS)).clamp(-self.CLIP, self.CLIP)
+
+
 class OnInputs(nn.Module):
     """``net`` on each agent's inputs, each made a feature vector by its encoder (flattening
-    its trailing dimensions, or a :class:`ConvEncoder` for a map) and concatenated. One
-    module, so the concatenation is not a key the collector would store with every frame (the
-    paper's observation alone is 72 MB per iteration)."""
+    its trailing dimensions, or a :class:`ConvEncoder` for a map) and concatenated, then
+    normalised where ``norm`` is an :class:`InputNorm`. One module, so the concatenation is
+    not a key the collector would store with every frame (the paper's observation alone is
+    72 MB per iteration)."""
 
-    def __init__(self, net: nn.Module, encoders: list[nn.Module], agent_index: int = 0):
+    def __init__(self, net: nn.Module, encoders: list[nn.Module], agent_index: int = 0,
+                 norm: InputNorm | None = None):
         super().__init__()
-        self.net, self.encoders = net, nn.ModuleList(encoders)
+        self.net, self.encoders, self.norm = net, nn.ModuleList(encoders), norm
         self.agent_index = agent_index  # K: append each agent's index, one-hot over K; 0: not
 
     def features(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
@@ -91,10 +125,27 @@ class OnInputs(nn.Module):
             out.append(eye.expand(*lead, n, self.agent_index))
         return out
 
-    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+    def joined(self, *inputs: torch.Tensor) -> torch.Tensor:
+        """The features ``[..., N, F]`` the network reads, before any normalisation."""
         flat = self.features(*inputs)
         # one input needs no copy (cat would make one of the paper's 902 floats per agent)
-        return self.net(flat[0] if len(flat) == 1 else torch.cat(flat, -1))
+        return flat[0] if len(flat) == 1 else torch.cat(flat, -1)
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = self.joined(*inputs)
+        return self.net(x if self.norm is None else self.norm(x))
+
+
+def update_input_norms(batch: TensorDictBase, *modules: nn.Module) -> None:
+    """Add ``batch``'s frames to the statistics of every :class:`InputNorm` in ``modules``
+    (the actor and the critic), each from the keys its network reads. In place: the loss
+    module runs the same buffers."""
+    for wrapper in (m for module in modules for m in module.modules()):
+        if isinstance(wrapper, TensorDictModule) and isinstance(wrapper.module, OnInputs) \
+                and wrapper.module.norm is not None:
+            with torch.no_grad():
+                joined = wrapper.module.joined(*(batch.get(k) for k in wrapper.in_keys))
+            wrapper.module.norm.update(joined)
 
 
 def _inputs(env, model_cfg) -> tuple[list, list[int], int]:
@@ -183,10 +234,16 @@ def _network(env, model_cfg, n_outputs: int, centralized: bool, device) -> OnInp
         raise ValueError(f"model.agent_index={index!r} is not allowed: model.agent_index must "
                          f"be 0 (off) or at least n_agents={env.n_agents} (the width of the "
                          f"one-hot index)")
+    input_norm = model_cfg.get("input_norm", False)  # runs saved before it have none
+    if input_norm and model_cfg.conv:
+        raise ValueError(f"model.input_norm=true is not allowed with model.conv="
+                         f"{list(model_cfg.conv)}: it normalises the flattened inputs of an "
+                         f"MLP; model.conv=[] for none")
     mlp = AgentMLP(n_inputs + index, n_outputs, env.n_agents, centralized,
                    model_cfg.share_params, list(model_cfg.num_cells),
                    ACTIVATIONS[model_cfg.activation], device)
-    return OnInputs(mlp, encoders, index)
+    return OnInputs(mlp, encoders, index,
+                    InputNorm(n_inputs + index, device) if input_norm else None)
 
 
 class ResidualLogits(TensorDictModuleBase):

@@ -39,6 +39,7 @@ from covrl.models import (
     make_loss,
     make_optimizer,
     prior_cross_entropy,
+    update_input_norms,
 )
 from covrl.runs import run_once, start
 from covrl.select import Selection
@@ -247,6 +248,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 for group in optim.param_groups:
                     group["lr"] = learning_rate(cfg.train, iteration)
                 losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
+                # after the update, which learns with the statistics the batch was collected with
+                update_input_norms(data, actor, critic)
                 collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel()
                 log_iteration(logger, bar, data, losses, frames,

@@ -13,6 +13,8 @@ from covrl.models import (
     PRIOR_ACTION,
     ROLLOUT_PRIOR,
     AgentMLP,
+    InputNorm,
+    OnInputs,
     ResidualLogits,
     RolloutPolicy,
     make_actor,
@@ -20,6 +22,7 @@ from covrl.models import (
     make_loss,
     make_optimizer,
     prior_cross_entropy,
+    update_input_norms,
 )
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=2.0, view_radius=2,
@@ -411,3 +414,61 @@ def test_with_one_explorer_the_loss_learns_from_the_explorers_frames_only(tiny_c
     explorers = batch.clone()
     explorers["agents", "action_log_prob"] += noise * explorer
     assert not torch.allclose(losses(explorers)[0], losses(batch)[0])
+
+
+def test_input_norm_keeps_the_mean_and_variance_of_every_frame_it_was_given():
+    """Two updates give the statistics of both batches at once (Chan et al.'s update); the
+    output is (x - mean) / sqrt(var + eps), clipped; before any update, the identity."""
+    torch.manual_seed(0)
+    norm = InputNorm(3)
+    x = torch.randn(5, 3)
+    torch.testing.assert_close(norm(x), x)
+    a, b = torch.randn(7, 2, 3) * 4 + 1, torch.randn(11, 3) - 2
+    norm.update(a)
+    norm.update(b)
+    frames = torch.cat([a.reshape(-1, 3), b])
+    var, mean = torch.var_mean(frames, 0, correction=0)
+    torch.testing.assert_close(norm.mean, mean)
+    torch.testing.assert_close(norm.var, var)
+    assert norm.count == 25
+    far = torch.tensor([[1e6, 0.0, -1e6]])
+    expected = ((far - mean) / (var + InputNorm.EPS).sqrt()).clamp(-10, 10)
+    torch.testing.assert_close(norm(far), expected)
+    assert norm(far)[0, 0] == 10 and norm(far)[0, 2] == -10
+
+
+def test_with_input_norm_the_actor_and_critic_learn_on_the_batches_statistics(cfg_of):
+    """update_input_norms gives the actor's and the critic's norm the statistics of the
+    features each reads from the batch; the loss and a policy compiled before the update use
+    them; the checkpointed state holds them; a convolutional model refuses the option."""
+    cfg = cfg_of("recipe=covrl", "algo=mappo", "model.input_norm=true")
+    env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, last_move=True, seed=0, compile=False)
+    torch.manual_seed(0)
+    actor = make_actor(env, cfg.model, "cpu")
+    critic = make_critic(env, cfg.model, cfg.algo, "cpu")
+    loss = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
+    compiled = RolloutPolicy(actor, compile=True)
+    td = env.reset()
+    with torch.no_grad():
+        compiled(td.clone())  # compiled with the identity statistics
+    batch = env.rollout(6, RolloutPolicy(actor))
+    update_input_norms(batch, actor, critic)
+    nets = [m for module in (actor, critic) for m in module.modules() if isinstance(m, OnInputs)]
+    assert len(nets) == 2  # the actor's network and the critic's
+    features = batch["agents", "observation"].flatten(-1)  # what both read, [6, 3, 3, 102]
+    var, mean = torch.var_mean(features.reshape(-1, features.shape[-1]), 0, correction=0)
+    for net in nets:
+        torch.testing.assert_close(net.norm.mean, mean)
+        torch.testing.assert_close(net.norm.var, var)
+    params = loss.actor_network_params.flatten_keys(".")
+    [key] = [k for k in params.keys() if k.endswith("norm.mean")]
+    torch.testing.assert_close(params[key], mean)  # what the loss runs the actor with
+    assert any(k.endswith("norm.mean") for k in actor.state_dict())
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        expected = actor(td.clone())["agents", "logits"]
+        torch.testing.assert_close(compiled(td.clone())["agents", "logits"], expected)
+    assert compiled.scores.fn is compiled.scores.compiled
+    views = CoverageEnv(num_envs=2, n_agents=2, **VIEWS)
+    with pytest.raises(ValueError, match="model.input_norm"):
+        make_actor(views, cfg_of("model=cnn", "model.input_norm=true").model, "cpu")

@@ -54,7 +54,7 @@ def test_the_tuning_experiment_searches_ppo_with_optuna(cfg_of):
     assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper")
     assert cfg.hydra.sweeper.direction == "maximize"
     assert {"train.lr", "train.epochs", "train.entropy_coef", "train.minibatch_size",
-            "train.lmbda", "train.clip_epsilon", "train.value_norm"} <= set(
+            "train.lmbda", "train.clip_epsilon", "train.value_norm", "model.input_norm"} <= set(
         cfg.hydra.sweeper.params)
 
 

@@ -21,7 +21,7 @@ from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
 from covrl.interrupt import StopRequest
-from covrl.models import make_actor
+from covrl.models import InputNorm, make_actor
 from covrl.train import entropy_coef, learning_rate, make_train_env, train
 
 
@@ -436,6 +436,18 @@ def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
                    capture_output=True)
     written = json.loads((out / "evaluation.json").read_text())
     assert written["mean_awareness"] == pytest.approx(original["mean_awareness"])
+
+
+def test_an_input_normalised_run_evaluates_again_with_its_statistics(tmp_path, tiny_cfg):
+    """model.input_norm: the norm saw every agent-frame of the run, and the checkpoint's
+    policy, statistics included, scores what the run reported."""
+    result = train(tiny_cfg("recipe=covrl", "algo=mappo", "model.input_norm=true"), tmp_path)
+    policy, run_cfg = policy_from_checkpoint(load_checkpoint(tmp_path / "checkpoints/last.pt"))
+    [norm] = [m for m in policy.modules() if isinstance(m, InputNorm)]
+    assert norm.count == result["frames"] * run_cfg.env.n_agents
+    assert not torch.equal(norm.var, torch.ones_like(norm.var))  # statistics, not the identity's
+    again = evaluate(policy, run_cfg.env, run_cfg.eval, progress=False)
+    assert again["mean_awareness"] == pytest.approx(result["mean_awareness"])
 
 
 def test_a_shared_policy_trained_on_n_runs_on_m(tmp_path, tiny_cfg):

@@ -15,7 +15,7 @@ hydra:
   mode: MULTIRUN
   sweep:
     dir: multirun/tune/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: lr${train.lr}_epochs${train.epochs}_ent${train.entropy_coef}_mb${train.minibatch_size}_lmbda${train.lmbda}_clip${train.clip_epsilon}_vnorm${train.value_norm}
+    subdir: lr${train.lr}_epochs${train.epochs}_ent${train.entropy_coef}_mb${train.minibatch_size}_lmbda${train.lmbda}_clip${train.clip_epsilon}_vnorm${train.value_norm}_inorm${model.input_norm}
   sweeper:
     direction: maximize
     study_name: covrl_ppo
@@ -31,3 +31,4 @@ hydra:
       train.lmbda: interval(0.8, 1.0)
       train.clip_epsilon: interval(0.1, 0.3)
       train.value_norm: choice(true, false)
+      model.input_norm: choice(true, false)

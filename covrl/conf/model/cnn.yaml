@@ -15,3 +15,4 @@ agent_index: 0            # K > 0: append each agent's index, one-hot over K >= 
 prior: null               # a baseline (formation, greedy ...): a residual policy on its moves (reads what it reads); null: off
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
 no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
+input_norm: false         # model=mlp only: true normalises the MLP's inputs (not with conv)

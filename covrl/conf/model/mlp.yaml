@@ -11,3 +11,4 @@ agent_index: 0            # K > 0: append each agent's index, one-hot over K >= 
 prior: null               # a baseline (formation, greedy ...): a residual policy on its moves (reads what it reads); null: off
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
 no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
+input_norm: false         # true: each input feature less its running mean, over its running std (updated from each collected batch)
