@@ -290,5 +290,8 @@ def validate(cfg) -> None:
              t.prior_coef, "0 without model.prior (it pulls the actor toward the prior's move)")
     _require(not cfg.model.no_reversal or cfg.model.prior is not None, "model.no_reversal",
              cfg.model.no_reversal, "false without model.prior (the rule defers to the prior)")
+    _require(not cfg.model.input_norm or not t.warm_start, "model.input_norm",
+             cfg.model.input_norm, f"false with train.warm_start={t.warm_start!r} (the clone "
+             f"would fit raw inputs its statistics then change)")
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

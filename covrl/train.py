@@ -247,9 +247,15 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
                 for group in optim.param_groups:
                     group["lr"] = learning_rate(cfg.train, iteration)
+                # model.input_norm's statistics take the batch in before an update in which the
+                # actor takes no step, or the first; after the others, whose actor learns with
+                # the statistics its batch was collected with
+                norm_first = not actor_learns or iteration == 0
+                if norm_first:
+                    update_input_norms(data, actor, critic)
                 losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
-                # after the update, which learns with the statistics the batch was collected with
-                update_input_norms(data, actor, critic)
+                if not norm_first:
+                    update_input_norms(data, actor, critic)
                 collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel()
                 log_iteration(logger, bar, data, losses, frames,

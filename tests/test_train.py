@@ -76,6 +76,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
     ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
+    ("model.input_norm=true train.warm_start=greedy", "model.input_norm"),
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
