@@ -17,16 +17,15 @@ def searched_keys() -> list[str]:
     return list(params)
 
 
-def trials(out: Path) -> list[tuple[float, dict, dict]]:
-    """(mean awareness, searched values, results.json) of each finished trial, best first."""
+def trials(out: Path) -> list[tuple[dict, dict]]:
+    """(searched values, results.json) of each finished trial, best first."""
     keys = searched_keys()
     found = []
     for path in out.glob("*/results.json"):
         result = json.loads(path.read_text())
         config = OmegaConf.create(result["config"])
-        found.append((result["mean_awareness"],
-                      {key: OmegaConf.select(config, key) for key in keys}, result))
-    return sorted(found, key=lambda t: -t[0])
+        found.append(({key: OmegaConf.select(config, key) for key in keys}, result))
+    return sorted(found, key=lambda t: -t[1]["mean_awareness"])
 
 
 def main() -> None:
@@ -38,10 +37,11 @@ def main() -> None:
     if not found:
         print(f"{args.out}: no finished trial")
         return
-    keys = list(found[0][1])
+    keys = list(found[0][0])
     print(" | ".join(["mean Z", "selected iteration", "minutes"] + keys))
-    for value, params, result in found:
-        print(" | ".join([f"{value:.4f}", str(result.get("selected_iteration", "-")),
+    for params, result in found:
+        print(" | ".join([f"{result['mean_awareness']:.4f}",
+                          str(result.get("selected_iteration", "-")),
                           f"{result['wall_seconds'] / 60:.1f}"]
                          + [f"{params[k]:.4g}" if isinstance(params[k], float)
                             else str(params[k]) for k in keys]))
