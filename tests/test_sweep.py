@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+from omegaconf import OmegaConf
 
 from covrl.train import train
 
@@ -56,6 +57,14 @@ def test_the_tuning_experiment_searches_ppo_with_optuna(cfg_of):
     assert {"train.lr", "train.epochs", "train.entropy_coef", "train.minibatch_size",
             "train.lmbda", "train.clip_epsilon", "train.value_norm", "model.input_norm"} <= set(
         cfg.hydra.sweeper.params)
+
+
+def test_a_trials_dir_name_holds_every_searched_value(cfg_of):
+    """The trial dir is named by the searched values (so a resumed search finds its finished
+    trials): a searched key left out of the name would let two trials share a dir."""
+    cfg = cfg_of("experiment=tune", return_hydra_config=True)
+    subdir = OmegaConf.to_container(cfg.hydra.sweep, resolve=False)["subdir"]
+    assert all("${" + key + "}" in subdir for key in cfg.hydra.sweeper.params)
 
 
 def test_the_training_app_returns_its_objective(tmp_path, tiny_overrides):
