@@ -37,8 +37,9 @@ from covrl.report import (
 )
 
 # whose rows are counted against the baselines and the paper, and whose shortfalls are explained:
-# the project's recipe, and the same with 256-256 (the Table I runs made before it took 64-64)
-PROJECT_RECIPES = ("+covrl", "+covrl_wide")
+# the project's recipe, and what it was for the Table I runs made before it took the tree prior
+# (covrl_local) and before it took 64-64 (covrl_wide)
+PROJECT_RECIPES = ("+covrl", "+covrl_local", "+covrl_wide")
 REPS = 2000  # bootstrap replications (rliable's default for profiles; intervals vary < 0.005)
 SEED = 0
 TAUS = np.linspace(0.0, 1.5, 31)  # thresholds of the performance profiles (normalised Z)

@@ -63,9 +63,10 @@ from matplotlib.ticker import MaxNLocator
 from covrl.atomic import write_atomic
 
 # A learned method is the algorithm, with "+<recipe>" for recipes other than the paper's:
-# recipe=paper, recipe=shared (the project's first set-up), recipe=covrl_wide (recipe=covrl with
-# 256-256, as it was for the Table I runs labelled so) and recipe=covrl (the project's best).
-RECIPES = ("", "+shared", "+covrl_wide", "+covrl")
+# recipe=paper, recipe=shared (the project's first set-up), recipe=covrl_wide and recipe=covrl_local
+# (recipe=covrl with 256-256 and with 64-64, as it was for the Table I runs labelled so) and
+# recipe=covrl (the project's best).
+RECIPES = ("", "+shared", "+covrl_wide", "+covrl_local", "+covrl")
 LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ("ippo", "mappo"))
 BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local",
              "formation_tree")  # display order
@@ -78,7 +79,8 @@ STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
 COLOURS = {"ippo": "tab:blue", "mappo": "tab:orange", "ippo+shared": "tab:olive",
            "mappo+shared": "tab:purple", "ippo+covrl": "tab:green", "mappo+covrl": "tab:red",
-           "ippo+covrl_wide": "tab:cyan", "mappo+covrl_wide": "tab:pink"}
+           "ippo+covrl_wide": "tab:cyan", "mappo+covrl_wide": "tab:pink",
+           "ippo+covrl_local": "tab:brown", "mappo+covrl_local": "gold"}
 BASELINE_COLOUR = "tab:gray"
 
 

@@ -1,24 +1,25 @@
 # @package _global_
-# The project's set-up: recipe=shared (the shield, one actor shared by all agents) plus four
+# The project's set-up: recipe=covrl_local (the shield, one shared 64-64 actor, a residual on
+# the one-hop formation sweep, the awareness reward, no undoing one's own last move) with three
 # changes, each measured on its own (docs/training.md, "What the learning experiments found"):
-# - a residual policy on the decentralised formation sweep (model.prior=formation_local): the
-#   actor's logits plus model.prior_logit on the move that sweep takes, so training starts from
-#   the strongest baseline and PPO learns where to leave it; each agent's prior reads its own
-#   and its linked neighbours' positions only, so the team stays decentralised;
-# - the awareness reward (env.reward=awareness): the own map's mean Z, what Table I measures;
-# - no undoing one's own last move unless the prior does (model.no_reversal, with
-#   env.last_move), against the two-step cycles of the argmax policy;
-# - a narrower network, 64-64 instead of the paper's 256-256 (model.num_cells): as good within
-#   the seed spread on five rows, and 1.5x faster to train; recipe=covrl_wide is the same
-#   with 256-256, as recipe=covrl was when it made the Table I runs now labelled covrl_wide.
+# - the formation sweep kept over the tree of shortest paths to the leader, hop counts relayed
+#   over the links (model.prior=formation_tree): no frozen or looping team where the one-hop
+#   prior freezes or loops, still decentralised;
+# - the actor scored on 20 validation start states every fifth iteration, the best kept
+#   (train.select_every): at or above the last actor on eight rows of nine;
+# - four PPO values of an Optuna search (lr, GAE lambda, clip, no PopArt), at PPO's default
+#   epochs and minibatch: above the default values at N = 4 sigma = 5 R = 5, where lambda 0.95
+#   or PopArt alone puts the team back on its prior, at the default values' cost.
 # Every override on the command line still applies on top.
+defaults:
+  - covrl_local
+  - _self_
 recipe: covrl
-env:
-  shield: true
-  reward: awareness
-  last_move: true
 model:
-  share_params: true
-  prior: formation_local
-  no_reversal: true
-  num_cells: [64, 64]
+  prior: formation_tree
+train:
+  select_every: 5
+  lr: 0.0013
+  lmbda: 0.81
+  clip_epsilon: 0.235
+  value_norm: false
