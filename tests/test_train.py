@@ -116,21 +116,23 @@ def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
 
 def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
     paper, shared = cfg_of(), cfg_of("recipe=shared", "algo=mappo", "env.view_radius=3")
-    covrl = cfg_of("recipe=covrl", "model.prior_logit=5")
-    assert (paper.recipe, shared.recipe, covrl.recipe) == ("paper", "shared", "covrl")
-    assert not paper.env.shield and paper.env.reward == "paper"
-    assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
-    assert shared.env.shield and shared.model.share_params and shared.env.reward == "paper"
-    assert shared.env.view_radius == 3 and shared.algo.name == "mappo"
-    assert list(shared.model.inputs) == ["observation"] and shared.model.prior is None
-    assert covrl.env.shield and covrl.model.share_params and covrl.env.reward == "awareness"
-    assert covrl.model.prior == "formation_local" and covrl.model.prior_logit == 5
-    assert covrl.env.last_move and covrl.model.no_reversal and covrl.algo.name == "ippo"
-    assert list(covrl.model.num_cells) == [64, 64]
-    wide = cfg_of("recipe=covrl_wide", "model.prior_logit=5")  # recipe=covrl with 256-256
-    assert wide.recipe == "covrl_wide" and list(wide.model.num_cells) == [256, 256]
+    local = cfg_of("recipe=covrl_local", "model.prior_logit=5")
+    assert local.env.shield and local.model.share_params and local.env.reward == "awareness"
+    assert local.model.prior == "formation_local" and local.model.prior_logit == 5
+    assert local.env.last_move and local.model.no_reversal and local.algo.name == "ippo"
+    assert list(local.model.num_cells) == [64, 64] and local.train == paper.train
+    covrl = cfg_of("recipe=covrl", "model.prior_logit=5")  # covrl_local, tree prior, tuned PPO
+    assert covrl.model == {**local.model, "prior": "formation_tree"}
+    assert covrl.train == {**paper.train, "select_every": 5, "lr": 0.0013, "lmbda": 0.81,
+                           "clip_epsilon": 0.235, "value_norm": False}
+    assert {k: v for k, v in covrl.items() if k not in ("recipe", "model", "train")} == {
+        k: v for k, v in local.items() if k not in ("recipe", "model", "train")}
+    wide = cfg_of("recipe=covrl_wide", "model.prior_logit=5")  # covrl_local with 256-256
+    assert (paper.recipe, shared.recipe, covrl.recipe, local.recipe, wide.recipe) == (
+        "paper", "shared", "covrl", "covrl_local", "covrl_wide")
+    assert list(wide.model.num_cells) == [256, 256]
     assert {k: v for k, v in wide.items() if k != "recipe"} == {
-        k: (v if k != "model" else {**v, "num_cells": [256, 256]}) for k, v in covrl.items()
+        k: (v if k != "model" else {**v, "num_cells": [256, 256]}) for k, v in local.items()
         if k != "recipe"}
     residual = cfg_of("recipe=residual")
     assert residual.recipe == "residual" and residual.env.shield and residual.model.share_params
@@ -148,7 +150,8 @@ def test_tiny_shared_recipe_run_with_views(tmp_path, tiny_cfg):
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
 def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
     result = train(tiny_cfg("recipe=covrl", f"algo={algo}"), tmp_path)
-    assert result["recipe"] == "covrl" and result["config"]["model"]["prior"] == "formation_local"
+    assert result["recipe"] == "covrl" and result["config"]["model"]["prior"] == "formation_tree"
+    assert "selected_iteration" in result  # checkpoint selection
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
 

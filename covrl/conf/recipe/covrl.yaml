@@ -7,9 +7,10 @@
 #   prior freezes or loops, still decentralised;
 # - the actor scored on 20 validation start states every fifth iteration, the best kept
 #   (train.select_every): at or above the last actor on eight rows of nine;
-# - four PPO values of an Optuna search (lr, GAE lambda, clip, no PopArt), at PPO's default
-#   epochs and minibatch: above the default values at N = 4 sigma = 5 R = 5, where lambda 0.95
-#   or PopArt alone puts the team back on its prior, at the default values' cost.
+# - the PPO values of an Optuna search but its entropy bonus (12 epochs of minibatches of 500,
+#   lr, GAE lambda, clip, no PopArt): above the best baseline on every row measured; lambda 0.95
+#   or PopArt alone puts the team back on its prior at N = 4 sigma = 5 R = 5, and at PPO's
+#   default epochs and minibatch the team stays on its prior at N = 2 sigma = 7 R = 15.
 # Every override on the command line still applies on top.
 defaults:
   - covrl_local
@@ -20,6 +21,8 @@ model:
 train:
   select_every: 5
   lr: 0.0013
+  epochs: 12
+  minibatch_size: 500
   lmbda: 0.81
   clip_epsilon: 0.235
   value_norm: false
