@@ -123,7 +123,8 @@ def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
     assert list(local.model.num_cells) == [64, 64] and local.train == paper.train
     covrl = cfg_of("recipe=covrl", "model.prior_logit=5")  # covrl_local, tree prior, tuned PPO
     assert covrl.model == {**local.model, "prior": "formation_tree"}
-    assert covrl.train == {**paper.train, "select_every": 5, "lr": 0.0013, "lmbda": 0.81,
+    assert covrl.train == {**paper.train, "select_every": 5, "lr": 0.0013, "epochs": 12,
+                           "minibatch_size": 500, "lmbda": 0.81,
                            "clip_epsilon": 0.235, "value_norm": False}
     assert {k: v for k, v in covrl.items() if k not in ("recipe", "model", "train")} == {
         k: v for k, v in local.items() if k not in ("recipe", "model", "train")}
