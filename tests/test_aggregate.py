@@ -98,6 +98,7 @@ def test_each_recipe_is_compared_with_each_earlier_one_and_with_the_best_baselin
     assert len(pairs) == len(set(pairs)) == 5 + 20 + 10  # MAPPO-IPPO, recipe pairs, vs best
     assert {("ippo+shared", "ippo"), ("mappo+covrl", "mappo"), ("ippo+covrl", "ippo+shared"),
             ("mappo+covrl", aggregate.BEST), ("ippo+covrl", "ippo+covrl_wide"),
-            ("ippo+covrl", "ippo+covrl_local"), ("mappo+covrl_local", "mappo+covrl_wide")} <= set(pairs)
+            ("ippo+covrl", "ippo+covrl_local"),
+            ("mappo+covrl_local", "mappo+covrl_wide")} <= set(pairs)
     assert ("ippo+shared", "ippo+covrl") not in pairs  # a later recipe is always X
     assert aggregate.comparisons({"ippo", "ippo+covrl"}) == [("ippo+covrl", "ippo")]
