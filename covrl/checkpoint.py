@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from covrl.atomic import write_atomic
+from covrl.atomic import remove_stale_temporaries, write_atomic
 
 
 def save_checkpoint(path: Path, **payload) -> None:
@@ -56,7 +56,9 @@ class TrainingCheckpoint:
 
     def restore(self, resume: str | None) -> tuple[int, int]:
         """Load ``resume`` (or this run's own checkpoint, if it left one); returns
-        ``(iteration, frames)``, ``(0, 0)`` when there is nothing to resume."""
+        ``(iteration, frames)``, ``(0, 0)`` when there is nothing to resume. A run killed while
+        it wrote its checkpoint left a temporary file beside it: it is deleted here."""
+        remove_stale_temporaries(self.path)
         resume = resume or (str(self.path) if self.path.exists() else None)
         if not resume:
             return 0, 0

@@ -356,10 +356,11 @@ def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, 
     saved = load_checkpoint(ckpt)  # never a torn file
     logged = (run / "logs" / "train" / "scalars" / "time" / "fps.csv").read_text().split()
     assert len(logged) - saved["iteration"] <= 2  # at most checkpoint_every iterations lost
-    assert not list(run.glob("checkpoints/.*.tmp"))
+    (run / "checkpoints" / ".last.pt.1.tmp").write_bytes(b"torn")  # as a kill mid-write leaves
     short = ["train.episodes=" + str(4 * (saved["iteration"] + 1)), "logger=csv"]
     result = train(tiny_cfg(*short), run)  # picks up run/checkpoints/last.pt by itself
     assert result["iterations"] == saved["iteration"] + 1
+    assert not list(run.glob("checkpoints/.*.tmp"))  # the killed writers' temporaries are gone
 
 
 def _wait_for_checkpoint(ckpt, iteration: int, proc=None, stop=None, seconds: float = 120):
