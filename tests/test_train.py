@@ -116,6 +116,11 @@ def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
 
 def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
     paper, shared = cfg_of(), cfg_of("recipe=shared", "algo=mappo", "env.view_radius=3")
+    assert not paper.env.shield and paper.env.reward == "paper"
+    assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
+    assert shared.env.shield and shared.model.share_params and shared.env.reward == "paper"
+    assert shared.env.view_radius == 3 and shared.algo.name == "mappo"
+    assert list(shared.model.inputs) == ["observation"] and shared.model.prior is None
     local = cfg_of("recipe=covrl_local", "model.prior_logit=5")
     assert local.env.shield and local.model.share_params and local.env.reward == "awareness"
     assert local.model.prior == "formation_local" and local.model.prior_logit == 5
