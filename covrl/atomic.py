@@ -13,7 +13,7 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     """``write(tmp)`` into a temporary file beside ``path``, then rename it over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # as remove_stale_temporaries
+    tmp = _temporary(path, str(os.getpid()))
     try:
         write(tmp)
         os.replace(tmp, path)
@@ -27,8 +27,13 @@ def remove_stale_temporaries(path: Path) -> None:
     mid-write (SIGKILL, a lost machine) left; call it only where no other process writes
     ``path``."""
     path = Path(path)
-    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+    for tmp in path.parent.glob(_temporary(path, "*").name):
         tmp.unlink(missing_ok=True)
+
+
+def _temporary(path: Path, writer: str) -> Path:
+    """The temporary file beside ``path`` of the process ``writer`` (a pid, or a glob)."""
+    return path.with_name(f".{path.name}.{writer}.tmp")
 
 
 def write_json_atomic(path: Path, payload: dict) -> None:
