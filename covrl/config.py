@@ -79,6 +79,7 @@ class ModelConfig:
     prior_logit: float = MISSING
     no_reversal: bool = MISSING
     input_norm: bool = MISSING
+    critic_state: bool = MISSING
 
 
 @dataclass

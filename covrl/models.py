@@ -136,6 +136,19 @@ class OnInputs(nn.Module):
         return self.net(x if self.norm is None else self.norm(x))
 
 
+class StateValues(OnInputs):
+    """MAPPO's critic on the env's global state ``state [..., F]`` (``model.critic_state``):
+    one network reads it, with one output per agent, ``[..., N, 1]``. Its first layer is
+    N times narrower than that of a critic on every agent's observation (the state holds one
+    map, the team's, where the observations hold N)."""
+
+    def joined(self, state: torch.Tensor) -> torch.Tensor:
+        return state.unsqueeze(-2)  # [..., 1, F]: one reader
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        return super().forward(state).transpose(-1, -2)
+
+
 def update_input_norms(batch: TensorDictBase, *modules: nn.Module) -> None:
     """Add ``batch``'s frames to the statistics of every :class:`InputNorm` in ``modules``
     (the actor and the critic), each from the keys its network reads. In place: the loss
@@ -396,12 +409,29 @@ def not_on_tensorclass_memo(guards) -> list[bool]:
     return ["_TENSORCLASS_MEMO" not in guard.name for guard in guards]
 
 
+def critic_reads_state(model_cfg, algo_cfg) -> bool:
+    """Whether the critic reads the env's global state (``model.critic_state``, for a
+    centralised critic only: IPPO's critic keeps the own inputs)."""
+    return algo_cfg.centralised_critic and model_cfg.get("critic_state", False)
+
+
 def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
-    """One value per agent ``[B, N, 1]``; centralised for MAPPO, local for IPPO."""
-    in_keys = _inputs(env, model_cfg)[0]
-    return ValueOperator(module=_network(env, model_cfg, 1, algo_cfg.centralised_critic,
-                                         device),
-                         in_keys=in_keys, out_keys=[("agents", "state_value")])
+    """One value per agent ``[B, N, 1]``; centralised for MAPPO (on every agent's inputs, or
+    on the env's global state with ``model.critic_state``), local for IPPO."""
+    if not critic_reads_state(model_cfg, algo_cfg):
+        return ValueOperator(module=_network(env, model_cfg, 1, algo_cfg.centralised_critic,
+                                             device),
+                             in_keys=_inputs(env, model_cfg)[0],
+                             out_keys=[("agents", "state_value")])
+    if "state" not in env.observation_spec.keys():
+        raise ValueError("model.critic_state=true needs the env's global state: build it with "
+                         "CoverageEnv(global_state=True), as covrl.train.make_train_env does")
+    n_inputs = env.observation_spec["state"].shape[-1]
+    mlp = AgentMLP(n_inputs, env.n_agents, 1, False, True, list(model_cfg.num_cells),
+                   ACTIVATIONS[model_cfg.activation], device)
+    norm = InputNorm(n_inputs, device) if model_cfg.get("input_norm", False) else None
+    return ValueOperator(module=StateValues(mlp, [nn.Identity()], norm=norm),
+                         in_keys=["state"], out_keys=[("agents", "state_value")])
 
 
 def prior_cross_entropy(loss_module, batch: TensorDictBase) -> torch.Tensor:

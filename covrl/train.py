@@ -34,6 +34,7 @@ from covrl.metrics import connectivity_score
 from covrl.models import (
     LEARNING_REWARD,
     RolloutPolicy,
+    critic_reads_state,
     make_actor,
     make_critic,
     make_loss,
@@ -58,6 +59,7 @@ def make_train_env(cfg) -> CoverageEnv:
     compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
     return CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
                        maps=[k for k in MAPS if k in cfg.model.inputs],
+                       global_state=critic_reads_state(cfg.model, cfg.algo),
                        **env_kwargs(cfg.env, compile=compile_choice))
 
 

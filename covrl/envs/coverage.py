@@ -64,18 +64,21 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     the previous step, hold after a reset; the step's input handed back, not simulator state).
     ``maps`` names the per-cell outputs written (default all of :data:`MAPS`): a rollout
     stores every key at every step, so a learner keeps only the maps its model reads.
+    ``global_state=True`` adds ``state [B, 2N + W*H]`` (:func:`dynamics.global_state`: all
+    positions and the team's map), for a centralised critic; no agent reads it.
     """
 
     batch_locked = True
 
     def __init__(self, num_envs: int = 1, *, device="cpu", seed: int | None = None,
-                 maps=MAPS, **params):
+                 maps=MAPS, global_state: bool = False, **params):
         if num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} is not allowed: num_envs must be >= 1")
         if isinstance(maps, str) or not set(maps) <= set(MAPS):
             raise ValueError(f"maps={maps!r} is not allowed: maps must be a sequence of names "
                              f"from {MAPS}")
         self.maps = tuple(maps)
+        self.global_state = bool(global_state)
         self.params = CoverageParams(**params)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self._step_fn = dynamics.step
@@ -163,6 +166,8 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             connected=Binary(n=1, shape=(b, 1), dtype=torch.bool, device=self.device),
             n_clusters=Bounded(low=0, high=n, shape=(b, 1), dtype=torch.int64,
                                device=self.device),
+            **({"state": Unbounded((b, 2 * n + w * h), device=self.device)}
+               if self.global_state else {}),
             shape=(b,),
         )
         self.action_spec = Composite(
@@ -292,9 +297,12 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         if "reward" in out:
             agents["reward"] = out["reward"].unsqueeze(-1)
         truncated = out["truncated"].unsqueeze(-1)
+        root = ({"state": dynamics.global_state(out["observation"], out["alive"])}
+                if self.global_state else {})
         return unsafe(
             {
                 "agents": unsafe(agents, batch_size=(b, n), device=device),
+                **root,
                 "lambda2": out["lambda2"].unsqueeze(-1),
                 "connected": out["connected"].unsqueeze(-1),
                 "n_clusters": out["n_clusters"].unsqueeze(-1),

@@ -609,6 +609,16 @@ def observe(position: torch.Tensor, awareness: torch.Tensor, width: int, height:
     return observation, observation[..., 2:].unflatten(-1, (height, width))
 
 
+def global_state(observation: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
+    """What a centralised critic may read and no agent knows, ``[B, 2N + M]``: every agent's
+    normalised position (the head of its observation), then the team's map, each cell's
+    largest Z (7) over the working agents (the freshest any of them holds; zeros once none
+    works). ``observation [B, N, 2 + M]`` and ``alive [B, N]`` as :func:`outputs` gives them."""
+    position, z = observation[..., :2], observation[..., 2:]
+    team_map = z.where(alive.unsqueeze(-1), 0.0).amax(1)
+    return torch.cat((position.flatten(1), team_map), dim=-1)
+
+
 def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torch.Tensor]:
     """What the env reports about a state, after a step or a reset: ``observation
     [B, N, 2+M]``, ``z [B, N, H, W]``, its sum ``z_sum`` and mean ``mean_z`` over the cells

@@ -16,3 +16,4 @@ prior: null               # a baseline (formation, greedy ...): a residual polic
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
 no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
 input_norm: false         # model=mlp only: true normalises the MLP's inputs (not with conv)
+critic_state: false       # true: MAPPO's critic reads the env's global state (all positions, the team's map) instead of every agent's inputs; IPPO's critic keeps its own

@@ -12,3 +12,4 @@ prior: null               # a baseline (formation, greedy ...): a residual polic
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
 no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
 input_norm: false         # true: each input feature less its running mean, over its running std (updated from each collected batch)
+critic_state: false       # true: MAPPO's critic reads the env's global state (all positions, the team's map) instead of every agent's inputs; IPPO's critic keeps its own
