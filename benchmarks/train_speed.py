@@ -46,14 +46,12 @@ from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
 FLOOR_REPEATS = 3
 
 
-def inner_net(module: TensorDictModule) -> OnInputs:
-    return next(m for m in module.modules() if isinstance(m, OnInputs))
-
-
-def input_shapes(env, model_cfg) -> list[torch.Size]:
-    """Per-agent input shapes ``[N, ...]`` of ``model.inputs``."""
-    specs = env.observation_spec["agents"]
-    return [specs[k].shape[1:] for k in model_cfg.inputs]
+def inner_net(env, module: TensorDictModule) -> tuple[OnInputs, list[torch.Size]]:
+    """The network of ``module`` and the per-frame shapes of what it reads (``[N, ...]`` of
+    an agent's key, ``[F]`` of the global state)."""
+    wrapper = next(m for m in module.modules()
+                   if isinstance(m, TensorDictModule) and isinstance(m.module, OnInputs))
+    return wrapper.module, [env.observation_spec[k].shape[1:] for k in wrapper.in_keys]
 
 
 def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
@@ -95,23 +93,24 @@ def network_floor(cfg, env, actor, critic, iterations: int) -> float:
     """Seconds of the networks' passes of ``iterations`` iterations on random tensors."""
     b, t = cfg.train.num_envs, cfg.env.max_steps
     frames = b * t
-    actor_net, critic_net = inner_net(actor), inner_net(critic)
-    shapes = input_shapes(env, cfg.model)
-    randoms = lambda lead: [torch.rand(*lead, *s) for s in shapes]  # noqa: E731
-    step_inputs, batch_inputs = randoms((b,)), randoms((frames,))
+    (actor_net, actor_shapes), (critic_net, critic_shapes) = (inner_net(env, actor),
+                                                              inner_net(env, critic))
     minibatch = min(cfg.train.minibatch_size, frames)
-    mb_inputs = randoms((minibatch,))
+    randoms = lambda lead, shapes: [torch.rand(*lead, *s) for s in shapes]  # noqa: E731
+    act = {lead: randoms((lead,), actor_shapes) for lead in (b, minibatch)}
+    judge = {lead: randoms((lead,), critic_shapes) for lead in (b, frames, minibatch)}
     params = list(actor_net.parameters()) + list(critic_net.parameters())
     optim = make_optimizer(params, cfg.train.lr)
     start = time.perf_counter()
     for _ in range(iterations):
         with torch.no_grad():
             for _ in range(t):
-                actor_net(*step_inputs)
-            critic_net(*batch_inputs)  # GAE: values of the states
-            critic_net(*step_inputs)  # and of the batch's last next states
+                actor_net(*act[b])
+            critic_net(*judge[frames])  # GAE: values of the states
+            critic_net(*judge[b])  # and of the batch's last next states
         for _ in range(cfg.train.epochs * (frames // minibatch)):
-            loss = actor_net(*mb_inputs).square().mean() + critic_net(*mb_inputs).mean()
+            loss = (actor_net(*act[minibatch]).square().mean()
+                    + critic_net(*judge[minibatch]).mean())
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, cfg.train.max_grad_norm)
             optim.step()

@@ -76,6 +76,30 @@ def test_the_shared_view_actor_has_the_same_weights_for_any_n(cfg_of):
         assert large(env.reset())["agents", "action"].shape == (2, 5)
 
 
+def test_the_state_critic_reads_the_global_state_with_one_value_per_agent(cfg_of):
+    """``model.critic_state`` with MAPPO: one network on ``state``, its first layer as wide
+    as the state (one map, not N observations), one output per agent, each agent's value its
+    own output; IPPO's critic keeps the own observation; without the key, a clear error."""
+    n = 3
+    env = CoverageEnv(num_envs=4, n_agents=n, grid_size=(6, 5), sensing_radius=1.5,
+                      comm_range=2.0, global_state=True, seed=0, compile=False)
+    torch.manual_seed(0)
+    cfg = cfg_of("recipe=covrl", "algo=mappo", "model.critic_state=true")
+    critic = make_critic(env, cfg.model, cfg.algo, "cpu")
+    assert critic.in_keys == ["state"]
+    mlp = next(m for m in critic.modules() if isinstance(m, AgentMLP))
+    assert mlp.weights[0].shape == (1, 2 * n + 30, 64) and mlp.weights[-1].shape == (1, 64, n)
+    td = env.reset()
+    value = critic(td)["agents", "state_value"]
+    assert value.shape == (4, n, 1)
+    for i in range(n):
+        torch.testing.assert_close(value[:, i, 0], reference_mlp(mlp, 0, td["state"])[:, i])
+    ippo = cfg_of("recipe=covrl", "algo=ippo", "model.critic_state=true")
+    assert make_critic(env, ippo.model, ippo.algo, "cpu").in_keys == [("agents", "observation")]
+    with pytest.raises(ValueError, match="model.critic_state"):
+        make_critic(CoverageEnv(n_agents=n), cfg.model, cfg.algo, "cpu")
+
+
 def reference_mlp(mlp: AgentMLP, group: int, x: torch.Tensor) -> torch.Tensor:
     """Network ``group`` of ``mlp`` applied to one input vector ``x``, written out."""
     for k, (w, b) in enumerate(zip(mlp.weights, mlp.biases, strict=True)):
@@ -441,7 +465,7 @@ def test_with_input_norm_the_actor_and_critic_learn_on_the_batches_statistics(cf
     """update_input_norms gives the actor's and the critic's norm the statistics of the
     features each reads from the batch; the loss and a policy compiled before the update use
     them; the checkpointed state holds them; a convolutional model refuses the option."""
-    cfg = cfg_of("recipe=covrl", "algo=mappo", "model.input_norm=true")
+    cfg = cfg_of("recipe=covrl", "algo=mappo", "model.critic_state=false", "model.input_norm=true")
     env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
                       comm_range=4.0, shield=True, last_move=True, seed=0, compile=False)
     torch.manual_seed(0)

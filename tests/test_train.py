@@ -127,7 +127,7 @@ def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
     assert local.env.last_move and local.model.no_reversal and local.algo.name == "ippo"
     assert list(local.model.num_cells) == [64, 64] and local.train == paper.train
     covrl = cfg_of("recipe=covrl", "model.prior_logit=5")  # covrl_local, tree prior, tuned PPO
-    assert covrl.model == {**local.model, "prior": "formation_tree"}
+    assert covrl.model == {**local.model, "prior": "formation_tree", "critic_state": True}
     assert covrl.train == {**paper.train, "select_every": 5, "lr": 0.0013, "epochs": 12,
                            "minibatch_size": 500, "lmbda": 0.81,
                            "clip_epsilon": 0.235, "value_norm": False}
@@ -157,6 +157,7 @@ def test_tiny_shared_recipe_run_with_views(tmp_path, tiny_cfg):
 def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
     result = train(tiny_cfg("recipe=covrl", f"algo={algo}"), tmp_path)
     assert result["recipe"] == "covrl" and result["config"]["model"]["prior"] == "formation_tree"
+    assert result["config"]["model"]["critic_state"]  # what MAPPO's critic reads; IPPO's not
     assert "selected_iteration" in result  # checkpoint selection
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
@@ -211,7 +212,8 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     assert abs(metrics["episode_reward/mean"]) > 1  # raw: the paper's terms are tens a step
 
 
-@pytest.mark.parametrize("overrides", [("algo=ippo",), ("algo=mappo", "recipe=covrl")])
+@pytest.mark.parametrize("overrides", [("algo=ippo",), ("algo=mappo", "recipe=covrl"),
+                                       ("algo=mappo", "recipe=covrl", "model.critic_state=false")])
 def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(overrides,
                                                                              tiny_cfg):
     """``ppo_update`` gives the estimator the values of the states and next states, which it

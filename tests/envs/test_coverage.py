@@ -333,3 +333,38 @@ def test_lasting_is_the_sum_of_the_capped_decay(zeta, alpha):
                                                                             dtype=torch.float64))
     assert closed.item() == pytest.approx(ReferenceCoverage.lasting(np.float64(zeta), alpha),
                                           rel=1e-9)
+
+
+def test_the_global_state_is_every_position_then_the_working_agents_freshest_map():
+    """``global_state=True``: ``state`` = the normalised positions of all agents, then each
+    cell's largest Z over the working agents, checked by hand on a 3 x 2 grid; the default env
+    has no such key, and the other keys are unchanged."""
+    from covrl.envs.dynamics import global_state
+    # two agents on a 3 x 2 grid: positions (0, 0) and (2, 1), normalised by (W-1, H-1)
+    z0, z1 = [0.1, 0.9, 0.2, 0.0, 0.5, 0.5], [0.3, 0.1, 0.2, 0.7, 0.0, 0.6]
+    observation = torch.tensor([[[0.0, 0.0, *z0], [1.0, 1.0, *z1]]])
+    both = torch.tensor([[True, True]])
+    expected = [0.0, 0.0, 1.0, 1.0, 0.3, 0.9, 0.2, 0.7, 0.5, 0.6]
+    assert torch.allclose(global_state(observation, both), torch.tensor([expected]))
+    only_first = torch.tensor([[True, False]])  # agent 1 failed: its map is no longer the team's
+    assert torch.allclose(global_state(observation, only_first),
+                          torch.tensor([[0.0, 0.0, 1.0, 1.0, *z0]]))
+
+    plain = CoverageEnv(num_envs=3, n_agents=3, max_steps=7, seed=1, **SMALL)
+    stated = CoverageEnv(num_envs=3, n_agents=3, max_steps=7, seed=1, global_state=True, **SMALL)
+    check_env_specs(stated)
+    assert "state" not in plain.observation_spec.keys()
+    td_plain, td = plain.reset(), stated.reset()
+    for t in range(10):  # past a reset
+        action = torch.randint(0, 5, (3, 3), generator=torch.Generator().manual_seed(t))
+        td_plain = plain.step_and_maybe_reset(td_plain.set(("agents", "action"), action))[0]
+        td = stated.step_and_maybe_reset(td.set(("agents", "action"), action))[0]
+        for root in (td, td["next"]):
+            state, agents = root["state"], root["agents"]
+            assert state.shape == (3, 2 * 3 + 6 * 5)
+            position = agents["position"].float() / torch.tensor([5.0, 4.0])
+            assert torch.allclose(state[:, :6], position.flatten(1))
+            assert torch.equal(state[:, 6:], agents["z"].flatten(2).amax(1))
+        assert set(td.keys(True, True)) - set(td_plain.keys(True, True)) == {
+            "state", ("next", "state")}
+        td_plain, td = step_mdp(td_plain), step_mdp(td)

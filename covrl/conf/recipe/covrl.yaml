@@ -1,6 +1,6 @@
 # @package _global_
 # The project's set-up: recipe=covrl_local (the shield, one shared 64-64 actor, a residual on
-# the one-hop formation sweep, the awareness reward, no undoing one's own last move) with three
+# the one-hop formation sweep, the awareness reward, no undoing one's own last move) with four
 # changes, each measured on its own (docs/training.md, "What the learning experiments found"):
 # - the formation sweep kept over the tree of shortest paths to the leader, hop counts relayed
 #   over the links (model.prior=formation_tree): no frozen or looping team where the one-hop
@@ -10,7 +10,11 @@
 # - the PPO values of an Optuna search but its entropy bonus (12 epochs of minibatches of 500,
 #   lr, GAE lambda, clip, no PopArt): above the best baseline on every row measured; lambda 0.95
 #   or PopArt alone puts the team back on its prior at N = 4 sigma = 5 R = 5, and at PPO's
-#   default epochs and minibatch the team stays on its prior at N = 2 sigma = 7 R = 15.
+#   default epochs and minibatch the team stays on its prior at N = 2 sigma = 7 R = 15;
+# - MAPPO's critic on the env's global state, all positions and the team's map
+#   (model.critic_state): level on average over seven configurations (+0.013 at N = 2 sigma = 7
+#   R = 15, -0.007 at N = 6 sigma = 7 R = 5), above the best baseline in all seven, and a first
+#   layer N times narrower: a run at N >= 6 in less than half the time.
 # Every override on the command line still applies on top.
 defaults:
   - covrl_local
@@ -18,6 +22,7 @@ defaults:
 recipe: covrl
 model:
   prior: formation_tree
+  critic_state: true
 train:
   select_every: 5
   lr: 0.0013
