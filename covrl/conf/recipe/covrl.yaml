@@ -13,8 +13,9 @@
 #   default epochs and minibatch the team stays on its prior at N = 2 sigma = 7 R = 15;
 # - MAPPO's critic on the env's global state, all positions and the team's map
 #   (model.critic_state): level on average over seven configurations (+0.013 at N = 2 sigma = 7
-#   R = 15, -0.007 at N = 6 sigma = 7 R = 5), above the best baseline in all seven, and a first
-#   layer N times narrower: a run at N >= 6 in less than half the time.
+#   R = 15, -0.007 at N = 6 sigma = 7 R = 5), above the best baseline in all seven, and level
+#   on Table I (-0.0018 over 24 runs, above the best baseline in 9 rows of 12 either way); its
+#   first layer is N times narrower: a run at N >= 6 in less than half the time.
 # Every override on the command line still applies on top.
 defaults:
   - covrl_local
