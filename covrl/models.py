@@ -430,7 +430,7 @@ def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
     mlp = AgentMLP(n_inputs, env.n_agents, 1, False, True, list(model_cfg.num_cells),
                    ACTIVATIONS[model_cfg.activation], device)
     norm = InputNorm(n_inputs, device) if model_cfg.get("input_norm", False) else None
-    return ValueOperator(module=StateValues(mlp, [nn.Identity()], norm=norm),
+    return ValueOperator(module=StateValues(mlp, [], norm=norm),  # the state needs no encoder
                          in_keys=["state"], out_keys=[("agents", "state_value")])
 
 
