@@ -25,6 +25,7 @@ projected wall time of 500 episodes. Asserts nothing.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import time
 
@@ -41,7 +42,7 @@ from covrl.models import (
     make_optimizer,
 )
 from covrl.runs import start
-from covrl.train import make_buffer, make_collector, make_train_env, ppo_update
+from covrl.train import make_collector, make_train_env, ppo_update
 
 FLOOR_REPEATS = 3
 
@@ -63,18 +64,20 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, "cpu")
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
     batch = cfg.train.num_envs * cfg.env.max_steps
-    buffer = make_buffer(batch, cfg.train, "cpu")
     policy = RolloutPolicy(actor, compile=env.step_compiled)
     collector = make_collector(env, policy, batch, batch * (iterations + 1), "cpu")
     seconds, tick = 0.0, time.perf_counter()
     for i, data in enumerate(collector):
-        ppo_update(loss_module, optim, buffer, data, cfg.train)
+        ppo_update(loss_module, optim, data, cfg.train)
         collector.update_policy_weights_()
         now = time.perf_counter()
         if i > 0:  # the first iteration compiles, allocates and warms up
             seconds += now - tick
+        else:
+            gc.freeze()  # as covrl.train does after its first iteration
         tick = now
     collector.shutdown()
+    gc.unfreeze()
     return seconds, env, actor, critic
 
 

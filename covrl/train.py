@@ -7,6 +7,7 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 
 from __future__ import annotations
 
+import gc
 import time
 from pathlib import Path
 
@@ -16,8 +17,6 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
@@ -84,9 +83,10 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
 
 
 def make_collector(env, policy, frames_per_batch: int, total_frames: int, device) -> Collector:
-    """One episode of every env per batch. ``return_same_td``: the loop copies each batch
-    into the buffer before the next is collected, so the collector's copy of its whole batch
-    every iteration (one more rollout in memory, ~20% of collection time) is not needed.
+    """One episode of every env per batch. ``return_same_td``: the loop is done with each
+    batch (the update reads it in place) before the next is collected, so the collector's
+    copy of its whole batch every iteration (one more rollout in memory, ~20% of collection
+    time) is not needed.
     ``track_traj_ids=False``: GAE finds the episodes' ends by their done flags, and nothing
     reads the trajectory ids the collector would update at every step."""
     return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
@@ -94,13 +94,27 @@ def make_collector(env, policy, frames_per_batch: int, total_frames: int, device
                      track_traj_ids=False, auto_register_policy_transforms=False)
 
 
-def make_buffer(frames_per_batch: int, train_cfg, device) -> TensorDictReplayBuffer:
-    """One iteration's frames, sampled in minibatches without replacement."""
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(frames_per_batch, device=device),
-        sampler=SamplerWithoutReplacement(),
-        batch_size=min(train_cfg.minibatch_size, frames_per_batch),
-    )
+def rows(data: TensorDictBase, index: torch.Tensor) -> TensorDictBase:
+    """The rows ``index`` of ``data`` (its first dim), nested tensordicts included, each
+    tensor copied with ``index_select``: 0.76 ms a minibatch of 500 at N = 4 where
+    ``data[index]`` (advanced indexing, what TorchRL's replay buffer runs) took 1.6 ms."""
+    out = data.empty(batch_size=torch.Size([index.numel(), *data.batch_size[1:]]))
+    for key, value in data.items():
+        out.set(key, rows(value, index) if isinstance(value, TensorDictBase)
+                else value.index_select(0, index))
+    return out
+
+
+def minibatches(frames: TensorDictBase, size: int, epochs: int):
+    """``epochs`` passes over ``frames`` ``[F]`` in random minibatches of ``size``, without
+    replacement, as TorchRL's ``SamplerWithoutReplacement`` draws them from the same generator
+    (one ``torch.randperm`` an epoch, taken in order); a last, shorter one is left out. It
+    replaces a replay buffer, which copied the batch into its storage and took 2.1 ms a
+    minibatch to 0.76 here (``docs/performance.md``)."""
+    n = frames.shape[0]
+    for _ in range(epochs):
+        for index in torch.randperm(n, device=frames.device).split(size)[:n // size]:
+            yield rows(frames, index)
 
 
 def annealed(train_cfg, start: float, final: float | None, iteration: int) -> float:
@@ -146,7 +160,7 @@ def values_of_states(critic, data: TensorDictBase) -> None:
     nxt.set(key, next_value)
 
 
-def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
+def ppo_update(loss_module, optim, data: TensorDictBase, train_cfg,
                actor_learns: bool = True) -> TensorDictBase:
     """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
     as ``LEARNING_REWARD``), then ``epochs`` passes of clipped-PPO minibatch steps; returns the
@@ -161,22 +175,21 @@ def ppo_update(loss_module, optim, buffer, data: TensorDictBase, train_cfg,
     with torch.no_grad():
         values_of_states(loss_module.critic_network, data)
         loss_module.value_estimator(data)
-    buffer.extend(data.exclude("next").reshape(-1))  # with GAE done the loss reads no next state
+    frames = data.exclude("next").reshape(-1)  # with GAE done the loss reads no next state
+    size = min(train_cfg.minibatch_size, frames.numel())
     losses = []
-    for _ in range(train_cfg.epochs):
-        for _ in range(data.numel() // buffer.batch_size):
-            batch = buffer.sample()
-            loss_vals = loss_module(batch)
-            if pull:
-                loss_vals["loss_prior"] = train_cfg.prior_coef * prior_cross_entropy(
-                    loss_module, batch)
-            loss = sum(loss_vals[k] for k in terms)
-            loss.backward()
-            grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
-                                                       train_cfg.max_grad_norm)
-            optim.step()
-            optim.zero_grad()
-            losses.append(loss_vals.detach().set("grad_norm", grad_norm))
+    for batch in minibatches(frames, size, train_cfg.epochs):
+        loss_vals = loss_module(batch)
+        if pull:
+            loss_vals["loss_prior"] = train_cfg.prior_coef * prior_cross_entropy(
+                loss_module, batch)
+        loss = sum(loss_vals[k] for k in terms)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
+                                                   train_cfg.max_grad_norm)
+        optim.step()
+        optim.zero_grad()
+        losses.append(loss_vals.detach().set("grad_norm", grad_norm))
     return torch.stack(losses).mean()
 
 
@@ -237,8 +250,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     total_frames = cfg.train.episodes * cfg.env.max_steps
     collector = make_collector(env, policy, frames_per_batch,
                                max(total_frames - frames, frames_per_batch), device)
-    buffer = make_buffer(frames_per_batch, cfg.train, device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
+    first = iteration  # of this process: a resumed run starts later
     tick = time.perf_counter()
     with StopRequest() as stop:
         try:
@@ -255,11 +268,13 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 norm_first = not actor_learns or iteration == 0
                 if norm_first:
                     update_input_norms(data, actor, critic)
-                losses = ppo_update(loss_module, optim, buffer, data, cfg.train, actor_learns)
+                losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns)
                 if not norm_first:
                     update_input_norms(data, actor, critic)
                 collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel()
+                if iteration == first + 1:  # what exists after the first, which compiled,
+                    gc.freeze()  # lives to the end: full collections need not walk it
                 log_iteration(logger, bar, data, losses, frames,
                               (collected - tick, time.perf_counter() - collected))
                 if selection.due(iteration):
@@ -275,6 +290,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 raise
         finally:
             collector.shutdown()
+            gc.unfreeze()  # collectable again: a multirun trains its next run in this process
     checkpoint.save(iteration, frames)
     bar.close()
     if stop:

@@ -189,7 +189,7 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     """``train.reward_scale`` scales what GAE reads, not the batch's rewards: the logged
     episode reward is each agent's raw eq. (8) summed over its episode, after the update."""
     from covrl.models import make_critic, make_loss, make_optimizer
-    from covrl.train import episode_metrics, make_buffer, make_collector, ppo_update
+    from covrl.train import episode_metrics, make_collector, ppo_update
 
     cfg = tiny_cfg("train.reward_scale=0.25")
     env = make_train_env(cfg)
@@ -201,8 +201,7 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     data = next(iter(collector))
     collector.shutdown()
     raw = data["next", "agents", "reward"].clone()
-    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr),
-               make_buffer(frames, cfg.train, "cpu"), data, cfg.train)
+    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr), data, cfg.train)
     assert torch.equal(data["next", "agents", "reward"], raw)
     assert torch.equal(data["next", "agents", "learning_reward"], raw * 0.25)
     per_agent = raw[..., 0].sum(1).mean(0)  # [N]: each env's one episode, then the mean
@@ -221,7 +220,7 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
     itself, as TorchRL's reference script calls it. The batch holds one episode and three
     steps of each env: an episode ends inside it, and its last next states follow no step."""
     from covrl.models import make_critic, make_loss, make_optimizer
-    from covrl.train import make_buffer, make_collector, ppo_update
+    from covrl.train import make_collector, ppo_update
 
     cfg = tiny_cfg(*overrides, "train.epochs=1")
     env = make_train_env(cfg)
@@ -242,12 +241,44 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
     with torch.no_grad():
         reference.value_estimator(expected, params=reference.critic_network_params,
                                   target_params=reference.target_critic_network_params)
-    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr),
-               make_buffer(frames, cfg.train, "cpu"), data, cfg.train)
+    ppo_update(loss, make_optimizer(loss.parameters(), cfg.train.lr), data, cfg.train)
     assert expected["advantage"].abs().max() > 0
     for key in ("advantage", "value_target", ("agents", "state_value"),
                 ("next", "agents", "state_value")):
         torch.testing.assert_close(data[key], expected[key])
+
+
+def test_minibatches_are_the_replay_buffers_and_each_epoch_covers_every_frame():
+    """``covrl.train.minibatches`` draws what TorchRL's replay buffer with
+    ``SamplerWithoutReplacement`` drew from the same generator state, rows of every key,
+    nested ones included; each epoch holds every frame once."""
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+
+    from covrl.train import minibatches
+
+    frames, size, epochs = 60, 15, 3
+    data = TensorDict({"frame": torch.arange(frames),
+                       "agents": TensorDict({"obs": torch.rand(frames, 3, 7)},
+                                            batch_size=[frames, 3])}, batch_size=[frames])
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(frames),
+                                    sampler=SamplerWithoutReplacement(), batch_size=size)
+    buffer.extend(data)
+    torch.manual_seed(3)
+    expected = [buffer.sample() for _ in range(epochs * frames // size)]
+    torch.manual_seed(3)
+    got = list(minibatches(data, size, epochs))
+    assert len(got) == len(expected) == 12
+    for mine, theirs in zip(got, expected, strict=True):
+        assert mine["agents"].batch_size == (size, 3)
+        assert torch.equal(mine["frame"], theirs["frame"])
+        assert torch.equal(mine["agents", "obs"], theirs["agents", "obs"])
+        assert torch.equal(mine["agents", "obs"], data["agents", "obs"][mine["frame"]])
+    for epoch in range(epochs):
+        seen = torch.cat([b["frame"] for b in got[epoch * 4:(epoch + 1) * 4]])
+        assert torch.equal(seen.sort().values, torch.arange(frames))
+    assert [b.numel() for b in minibatches(data, 25, 2)] == [25, 25, 25, 25]  # 10 left out
 
 
 def test_training_compiles_its_env_under_auto(tiny_cfg):
