@@ -1,6 +1,7 @@
 """Config composition, tiny IPPO/MAPPO runs, checkpoints, resume and re-evaluation."""
 
 import dataclasses
+import gc
 import inspect
 import json
 import os
@@ -292,8 +293,10 @@ def test_training_compiles_its_env_under_auto(tiny_cfg):
 def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     cfg = tiny_cfg(f"algo={algo}")
     torch.manual_seed(cfg.train.seed)
+    frozen = gc.get_freeze_count()
     result = train(cfg, tmp_path)
     assert result["frames"] == 8 * 12 and result["iterations"] == 2
+    assert gc.get_freeze_count() == frozen  # the loop froze its objects, then let them go
     saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert saved["frames"] == 96 and saved["config"]["algo"]["name"] == algo
     # parameters moved away from their seeded initialisation
