@@ -9,6 +9,7 @@ compared as squared numbers of cells against a precomputed integer threshold (se
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,9 @@ from covrl.envs.grid import MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
 
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
+# The record is float32 (a compiled step runs float masks through one loop; int32 records
+# cost it a third more time), exact for every step index below this bound.
+EXACT_STEPS = 2**24
 REWARD_TERMS = ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
                 "awareness", "overlap")
 
@@ -90,6 +94,7 @@ class CoverageParams:
     free: torch.Tensor | None = field(init=False, compare=False, repr=False)  # [H, W], CPU
     decay: float | torch.Tensor = field(init=False, compare=False, repr=False)  # alpha
     link_moves: torch.Tensor | None = field(init=False, compare=False, repr=False)  # shield
+    lambda2_table: torch.Tensor | None = field(init=False, compare=False, repr=False)  # fiedler
 
     def __post_init__(self) -> None:
         _require(len(self.grid_size) == 2 and min(self.grid_size) >= 2, "grid_size",
@@ -101,6 +106,8 @@ class CoverageParams:
                  f"between 1 and the number of cells ({w * h})")
         for name in ("cell_size", "zeta0", "max_steps"):
             _require(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        _require(self.max_steps < EXACT_STEPS, "max_steps", self.max_steps,
+                 f"< {EXACT_STEPS} (the last-visit record holds step indices in float32)")
         per_agent = {name: self._per_agent(name) for name in ("sensing_radius", "beta")}
         _require(self.comm_range >= 0, "comm_range", self.comm_range, ">= 0")
         _require(0 <= self.failure_prob <= 1, "failure_prob", self.failure_prob, "in [0, 1]")
@@ -134,6 +141,8 @@ class CoverageParams:
                        else torch.tensor(self.alpha, dtype=torch.float32))
         derived["link_moves"] = (shield.link_moves(derived["comm_d2"], max(w, h) - 1)
                                  if self.shield else None)
+        derived["lambda2_table"] = (fiedler_table(self.n_agents)
+                                    if 2 <= self.n_agents <= TABLE_AGENTS else None)
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 
@@ -231,7 +240,8 @@ class CoverageState(NamedTuple):
     """The whole simulator state; nothing else is carried between steps.
 
     position: [B, N, 2] int64 ``(x, y)``; awareness: [B, N, H, W] float32, the raw zeta;
-    last_visit: [B, N, H, W] int32, the record tau-bar of (4); z_sum: [B, N] float32, sum of
+    last_visit: [B, N, H, W] float32, the record tau-bar of (4), a whole step index (exact
+    below :data:`EXACT_STEPS`); z_sum: [B, N] float32, sum of
     Z over cells (what r_A of (8a) differences); step: [B] int64, the time index k;
     failure_step: [B, N] int64, the step at which each agent fails (-1: never; see
     :func:`alive`), or None where no agent can fail: the step then does none of the work
@@ -376,24 +386,58 @@ def graph(position: torch.Tensor, comm_d2: int, alive: torch.Tensor | None = Non
     return Graph(adjacency, reach, pairs.flatten(1).all(-1))
 
 
+TABLE_AGENTS = 6  # lambda_2 is looked up for up to this many agents: 2**15 graphs at 6
+
+
+def graph_code(adjacency: torch.Tensor) -> torch.Tensor:
+    """Each graph ``[B, N, N]`` as one number ``[B]`` int64: bit ``k`` is the k-th pair
+    ``i < j`` (row by row), set where the two are linked."""
+    n = adjacency.shape[-1]
+    i, j = torch.triu_indices(n, n, 1, device=adjacency.device)
+    bits = adjacency[:, i, j].long()
+    return (bits << torch.arange(bits.shape[-1], device=adjacency.device)).sum(-1)
+
+
+@functools.cache
+def fiedler_table(n: int) -> torch.Tensor:
+    """lambda_2 of the Laplacian of every graph on ``n`` agents, indexed by
+    :func:`graph_code`, ``[2**(n(n-1)/2)]`` float32, solved once per ``n`` in float64
+    (0.1-0.2 s at n = 6). Looking it up spares a step the batched ``eigvalsh`` of N x N
+    matrices, 12-15% of a compiled step at B = 1024, N = 4."""
+    code = torch.arange(2 ** (n * (n - 1) // 2))
+    pairs = torch.triu_indices(n, n, 1)
+    bits = (code.unsqueeze(-1) >> torch.arange(pairs.shape[1])) & 1
+    a = torch.zeros(len(code), n, n, dtype=torch.float64)
+    a[:, pairs[0], pairs[1]] = bits.double()
+    a = a + a.transpose(1, 2)
+    return torch.linalg.eigvalsh(torch.diag_embed(a.sum(-1)) - a)[:, 1].float()
+
+
 def fiedler(adjacency: torch.Tensor, connected: torch.Tensor,
-            alive: torch.Tensor | None = None) -> torch.Tensor:
+            alive: torch.Tensor | None = None, table: torch.Tensor | None = None) -> torch.Tensor:
     """lambda_2 of ``L = Delta - A`` over the working agents ``[B]``; exactly 0 where that
     graph is disconnected or has fewer than two agents, so that connected <=> lambda_2 > 0
     holds without an eigenvalue tolerance for two agents or more.
 
-    A failed agent has no links; its diagonal entry is set to N + 1, above every eigenvalue of
-    a Laplacian on N nodes (at most N), so that the two smallest eigenvalues are those of the
-    working agents' Laplacian."""
+    ``table``, :func:`fiedler_table` of N, is read instead of solving wherever every agent
+    works, so that a team reports the same lambda_2 whether or not failures are possible.
+    Where one has failed it has no links; its diagonal entry is set to N + 1, above every
+    eigenvalue of a Laplacian on N nodes (at most N), so that the two smallest eigenvalues
+    are those of the working agents' Laplacian."""
     n = adjacency.shape[-1]
     if n == 1:
         return torch.zeros(adjacency.shape[0], device=adjacency.device)
+    looked_up = None if table is None else table.to(adjacency.device)[graph_code(adjacency)]
+    if looked_up is not None and alive is None:
+        return torch.where(connected, looked_up, torch.zeros_like(looked_up))
     a = adjacency.float()
     degree = a.sum(-1)
     if alive is not None:
         degree = degree + (~alive).float() * (n + 1)
         connected = connected & (alive.sum(-1) >= 2)
     lambda2 = torch.linalg.eigvalsh(torch.diag_embed(degree) - a)[:, 1]
+    if looked_up is not None:
+        lambda2 = torch.where(alive.all(-1), looked_up, lambda2)
     return torch.where(connected, lambda2, torch.zeros_like(lambda2))
 
 
@@ -636,7 +680,7 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
         "z_sum": z_sum,
         "mean_z": z_sum / p.n_free,
         "alive": torch.ones_like(z_sum, dtype=torch.bool) if working is None else working,
-        "lambda2": fiedler(g.adjacency, g.connected, working),
+        "lambda2": fiedler(g.adjacency, g.connected, working, p.lambda2_table),
         "connected": g.connected,
         "n_clusters": n_clusters(g.reach, working),
         "truncated": state.step >= p.max_steps,
@@ -671,7 +715,7 @@ def initial_state(position: torch.Tensor, p: CoverageParams,
     return CoverageState(
         position=position,
         awareness=awareness,
-        last_visit=torch.full(shape, NEVER, dtype=torch.int32, device=position.device),
+        last_visit=torch.full(shape, float(NEVER), device=position.device),
         z_sum=z_sum,
         step=torch.zeros(b, dtype=torch.long, device=position.device),
         failure_step=failure_step,

@@ -171,6 +171,7 @@ BAD = [
     (dict(beta=0.0), "beta"),
     (dict(zeta0=0.0), "zeta0"),
     (dict(max_steps=0), "max_steps"),
+    (dict(max_steps=2**24), "max_steps"),
     (dict(comm_range=-1.0), "comm_range"),
     (dict(alpha=0.0), "alpha"),
     (dict(alpha=1.0), "alpha"),

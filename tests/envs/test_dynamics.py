@@ -89,6 +89,35 @@ def test_graph_fiedler_and_clusters_of_a_path():
     assert dyn.n_clusters(reach).item() == 1
 
 
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_fiedler_table_is_eigvalsh_of_every_graph(n):
+    """The looked-up lambda_2 equals the solved one (float32 eigvalsh) on every graph on up
+    to 5 agents and on 4,096 random graphs on 6; the table's own graph code addresses it."""
+    table = dyn.fiedler_table(n)
+    pairs = n * (n - 1) // 2
+    assert table.shape == (2 ** pairs,)
+    codes = torch.arange(2 ** pairs) if n <= 5 else torch.randint(0, 2 ** pairs, (4096,))
+    i, j = torch.triu_indices(n, n, 1)
+    a = torch.zeros(len(codes), n, n, dtype=torch.bool)
+    a[:, i, j] = ((codes.unsqueeze(-1) >> torch.arange(pairs)) & 1).bool()
+    a = a | a.transpose(1, 2)
+    assert torch.equal(dyn.graph_code(a), codes)
+    connected = dyn.reachability(a).flatten(1).all(-1)
+    looked_up = dyn.fiedler(a, connected, table=table)
+    solved = dyn.fiedler(a, connected)
+    assert torch.allclose(looked_up, solved, atol=2e-5)
+    assert torch.equal(looked_up > 0, connected)
+    # with failures: solved where an agent has failed, looked up where all work
+    alive = torch.rand(len(codes), n, generator=torch.Generator().manual_seed(n)) > 0.2
+    a = a & dyn.pair_alive(alive)
+    connected = (dyn.reachability(a) | ~dyn.pair_alive(alive)).flatten(1).all(-1)
+    mixed = dyn.fiedler(a, connected, alive, table)
+    assert torch.equal(mixed[~alive.all(-1)], dyn.fiedler(a, connected, alive)[~alive.all(-1)])
+    assert torch.equal(mixed[alive.all(-1)], dyn.fiedler(a, connected, table=table)[alive.all(-1)])
+    assert params(n_agents=n, grid_size=(8, 8)).lambda2_table is table
+    assert params(n_agents=dyn.TABLE_AGENTS + 1, grid_size=(8, 8)).lambda2_table is None
+
+
 def test_complete_graph_and_disconnected_graph():
     k3 = dyn.comm_graph(pos((0, 0), (1, 0), (0, 1)), 2)
     assert dyn.fiedler(k3, torch.tensor([True])).item() == pytest.approx(3.0, abs=1e-5)
@@ -211,7 +240,7 @@ def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
 
 
 def test_last_visit_eq4_and_exploration_flags():
-    never = torch.full((1, 2, 3, 4), dyn.NEVER, dtype=torch.int32)
+    never = torch.full((1, 2, 3, 4), float(dyn.NEVER))
     never[0, 1, 2, 3] = 7  # agent 1 saw the far corner at k = 7
     sensed = dyn.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
     step = torch.tensor([9])
@@ -226,7 +255,7 @@ def test_last_visit_eq4_and_exploration_flags():
                                 step)
     assert new[0, 0, 0, 3] == dyn.NEVER and new[0, 0, 2, 3] == dyn.NEVER
     # e: own sensing of a cell whose record is <= k - h_T
-    last = torch.full((1, 1, 3, 4), dyn.NEVER, dtype=torch.int32)
+    last = torch.full((1, 1, 3, 4), float(dyn.NEVER))
     last[0, 0, 0, 0] = 5
     mask = dyn.sense(pos((0, 0)), 4, 3, sense_d2=1)
     e = dyn.exploration_flags(mask, last, torch.tensor([8]), h_T=3)
