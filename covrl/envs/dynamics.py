@@ -403,7 +403,7 @@ def fiedler_table(n: int) -> torch.Tensor:
     """lambda_2 of the Laplacian of every graph on ``n`` agents, indexed by
     :func:`graph_code`, ``[2**(n(n-1)/2)]`` float32, solved once per ``n`` in float64
     (0.1-0.2 s at n = 6). Looking it up spares a step the batched ``eigvalsh`` of N x N
-    matrices, 12-15% of a compiled step at B = 1024, N = 4."""
+    matrices, 9-16% of a compiled step at B = 1024, N = 4."""
     code = torch.arange(2 ** (n * (n - 1) // 2))
     pairs = torch.triu_indices(n, n, 1)
     bits = (code.unsqueeze(-1) >> torch.arange(pairs.shape[1])) & 1
