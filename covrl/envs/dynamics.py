@@ -398,18 +398,23 @@ def graph_code(adjacency: torch.Tensor) -> torch.Tensor:
     return (bits << torch.arange(bits.shape[-1], device=adjacency.device)).sum(-1)
 
 
+def graph_of_code(code: torch.Tensor, n: int) -> torch.Tensor:
+    """The graphs ``[K, N, N]`` bool (symmetric, no self-links) that :func:`graph_code`
+    numbers ``code [K]``."""
+    i, j = torch.triu_indices(n, n, 1, device=code.device)
+    bits = (code.unsqueeze(-1) >> torch.arange(i.numel(), device=code.device)) & 1
+    adjacency = torch.zeros(code.shape[0], n, n, dtype=torch.bool, device=code.device)
+    adjacency[:, i, j] = bits.bool()
+    return adjacency | adjacency.transpose(1, 2)
+
+
 @functools.cache
 def fiedler_table(n: int) -> torch.Tensor:
     """lambda_2 of the Laplacian of every graph on ``n`` agents, indexed by
     :func:`graph_code`, ``[2**(n(n-1)/2)]`` float32, solved once per ``n`` in float64
     (0.1-0.2 s at n = 6). Looking it up spares a step the batched ``eigvalsh`` of N x N
     matrices, 9-16% of a compiled step at B = 1024, N = 4."""
-    code = torch.arange(2 ** (n * (n - 1) // 2))
-    pairs = torch.triu_indices(n, n, 1)
-    bits = (code.unsqueeze(-1) >> torch.arange(pairs.shape[1])) & 1
-    a = torch.zeros(len(code), n, n, dtype=torch.float64)
-    a[:, pairs[0], pairs[1]] = bits.double()
-    a = a + a.transpose(1, 2)
+    a = graph_of_code(torch.arange(2 ** (n * (n - 1) // 2)), n).double()
     return torch.linalg.eigvalsh(torch.diag_embed(a.sum(-1)) - a)[:, 1].float()
 
 

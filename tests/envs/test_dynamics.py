@@ -97,11 +97,10 @@ def test_fiedler_table_is_eigvalsh_of_every_graph(n):
     pairs = n * (n - 1) // 2
     assert table.shape == (2 ** pairs,)
     codes = torch.arange(2 ** pairs) if n <= 5 else torch.randint(0, 2 ** pairs, (4096,))
-    i, j = torch.triu_indices(n, n, 1)
-    a = torch.zeros(len(codes), n, n, dtype=torch.bool)
-    a[:, i, j] = ((codes.unsqueeze(-1) >> torch.arange(pairs)) & 1).bool()
-    a = a | a.transpose(1, 2)
+    a = dyn.graph_of_code(codes, n)
+    assert torch.equal(a, a.transpose(1, 2)) and not a.diagonal(dim1=1, dim2=2).any()
     assert torch.equal(dyn.graph_code(a), codes)
+    assert a.flatten(1).sum(-1).tolist() == [2 * bin(c).count("1") for c in codes.tolist()]
     connected = dyn.reachability(a).flatten(1).all(-1)
     looked_up = dyn.fiedler(a, connected, table=table)
     solved = dyn.fiedler(a, connected)
