@@ -264,8 +264,15 @@ def validate(cfg) -> None:
     _require(cfg.logger.backend in LOGGERS, "logger.backend", cfg.logger.backend,
              f"one of {LOGGERS}")
     _require(len(cfg.env.grid_size) == 2, "env.grid_size", list(cfg.env.grid_size), "[W, H]")
-    for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every"):
+    _require(len(cfg.model.inputs) >= 1, "model.inputs", list(cfg.model.inputs),
+             "a non-empty list of the env's agent keys")
+    _require(all(c >= 1 for c in cfg.model.conv), "model.conv", list(cfg.model.conv),
+             "a list of channel counts >= 1 ([] for none)")
+    for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every",
+                "warm_start_episodes", "warm_start_epochs", "warm_start_rounds"):
         _require(t[key] >= 1, f"train.{key}", t[key], ">= 1")
+    for key in ("critic_coef", "warm_start_critic_iterations"):
+        _require(t[key] >= 0, f"train.{key}", t[key], ">= 0")
     _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
              f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "
              f"each env)")
@@ -294,5 +301,11 @@ def validate(cfg) -> None:
     _require(not cfg.model.input_norm or not t.warm_start, "model.input_norm",
              cfg.model.input_norm, f"false with train.warm_start={t.warm_start!r} (the clone "
              f"would fit raw inputs its statistics then change)")
+    validate_run(cfg)
+
+
+def validate_run(cfg) -> None:
+    """What every entry point's config must hold (training, evaluation, baselines), checked
+    before anything runs (:func:`covrl.runs.start`)."""
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

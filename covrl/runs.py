@@ -17,6 +17,7 @@ import torch
 from omegaconf import OmegaConf
 
 from covrl.atomic import write_json_atomic
+from covrl.config import validate_run
 from covrl.envs.malloc import keep_freed_memory, map_bytes
 
 RESULTS = "results.json"
@@ -27,7 +28,9 @@ def start(cfg) -> None:
     """What every entry point does first: tune malloc where it pays (a process-wide change, so
     only entry points make it) and set torch's threads. Training always: its update copies
     tens of MB at any B (each minibatch, the value passes' inputs), which glibc would map and
-    unmap every time. An evaluation where the env's maps are large enough to need it."""
+    unmap every time. An evaluation where the env's maps are large enough to need it. Checks
+    first what every entry point's config must hold (:func:`covrl.config.validate_run`)."""
+    validate_run(cfg)
     if "train" in cfg:
         keep_freed_memory()
     elif "env" in cfg and "checkpoint" not in cfg:  # covrl-evaluate's env: overrides only

@@ -26,11 +26,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
+from covrl.envs.grid import HOLD
 from covrl.envs.shield import MASK
 from covrl.models import ACTION, make_optimizer
 
 SEED_OFFSET = 1_000_003  # the controller's episodes start from other initial conditions
-HOLD = 4
 TEACHER = ("agents", "teacher_action")
 
 
@@ -58,9 +58,6 @@ def teacher_rollouts(cfg, actor, device, driver=None) -> TensorDictBase:
     if name not in BASELINES:
         raise ValueError(f"train.warm_start={name!r} is not allowed: train.warm_start must be "
                          f"null or one of {tuple(BASELINES)}")
-    if episodes < 1:
-        raise ValueError(f"train.warm_start_episodes={episodes!r} is not allowed: "
-                         f"train.warm_start_episodes must be >= 1")
     b = min(cfg.train.num_envs, episodes)
     env = CoverageEnv(num_envs=b, seed=cfg.train.seed + SEED_OFFSET, device=device,
                       **env_kwargs(cfg.env))
@@ -79,12 +76,8 @@ def clone(actor, cfg, device) -> dict[str, float]:
     """DAgger: fit ``actor`` to the controller's moves, round after round; returns the last
     fit's mean loss and the fraction of allowed controller moves the actor's most likely
     move matches on all the states seen."""
-    rounds = cfg.train.warm_start_rounds
-    if rounds < 1:
-        raise ValueError(f"train.warm_start_rounds={rounds!r} is not allowed: "
-                         f"train.warm_start_rounds must be >= 1")
     seen = []
-    for r in range(rounds):
+    for r in range(cfg.train.warm_start_rounds):
         seen.append(teacher_rollouts(cfg, actor, device, driver=None if r == 0 else actor))
         stats = fit(actor, torch.cat(seen), cfg, device)
     return stats

@@ -16,6 +16,7 @@ import torch
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
+from covrl import runs
 from covrl.checkpoint import TrainingCheckpoint, load_checkpoint
 from covrl.config import validate
 from covrl.envs import CoverageEnv
@@ -78,10 +79,32 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
     ("model.input_norm=true train.warm_start=greedy", "model.input_norm"),
+    ("model.inputs=[]", "model.inputs"), ("model=cnn model.conv=[16,0]", "model.conv"),
+    ("train.warm_start_epochs=0", "train.warm_start_epochs"),
+    ("train.warm_start_rounds=0", "train.warm_start_rounds"),
+    ("train.warm_start_episodes=0", "train.warm_start_episodes"),
+    ("train.critic_coef=-1", "train.critic_coef"),
+    ("train.warm_start_critic_iterations=-1", "train.warm_start_critic_iterations"),
+    ("threads=0", "threads"),
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         validate(cfg_of(*override.split()))
+
+
+@pytest.mark.parametrize("name", ["config", "evaluate", "baseline"])
+@pytest.mark.parametrize("override, key", [("threads=-1", "threads"),
+                                           ("eval.episodes=0", "eval.episodes")])
+def test_every_entry_point_checks_its_run_before_it_sets_anything(name, override, key,
+                                                                  cfg_of, monkeypatch):
+    """covrl-train, covrl-evaluate and covrl-baseline start with ``runs.start``: a bad value
+    fails there, naming its key, before torch's threads are set (torch would raise its own
+    RuntimeError for -1) or an env is built with no episodes."""
+    calls = []
+    monkeypatch.setattr(torch, "set_num_threads", calls.append)
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        runs.start(cfg_of(override, name=name))
+    assert not calls
 
 
 def test_library_defaults_are_the_paper_yaml(cfg_of):
