@@ -23,7 +23,6 @@ from matplotlib.figure import Figure
 
 from covrl.envs.dynamics import REWARD_TERMS
 from covrl.report import (
-    BASELINES,
     COLOURS,
     LEARNED,
     RECIPES,
@@ -62,8 +61,7 @@ def tasks_of(groups: Groups) -> list[Config]:
 
 def anchors(methods: dict[str, list[Run]]) -> tuple[float, float, str]:
     """``(random, best baseline, its name)`` mean awareness of one configuration."""
-    best = max((m for m in methods if m in BASELINES and m != "random"),
-               key=lambda m: statistics.fmean(pooled(methods[m], "mean_awareness")))
+    best = best_baseline(methods, exclude=("random",))
     return (statistics.fmean(pooled(methods["random"], "mean_awareness")),
             statistics.fmean(pooled(methods[best], "mean_awareness")), best)
 

@@ -277,8 +277,10 @@ def pooled_mean(runs: Sequence[Run], key: str = "mean_awareness") -> float:
     return statistics.fmean(values) if values else -math.inf
 
 
-def best_baseline(methods: dict[str, list[Run]]) -> str | None:
-    names = [m for m in methods if m not in LEARNED]
+def best_baseline(methods: dict[str, list[Run]], exclude: Sequence[str] = ()) -> str | None:
+    """The baseline (of :data:`BASELINES`, less ``exclude``) with the highest mean awareness
+    among ``methods``; a trained method of any recipe is never one."""
+    names = [m for m in methods if m in BASELINES and m not in exclude]
     return max(method_order(names), key=lambda m: pooled_mean(methods[m]), default=None)
 
 
@@ -296,7 +298,7 @@ def fmt_config(config: Config) -> str:
 def method_label(method: str) -> str:
     if method == PAPER:
         return PAPER
-    if method not in LEARNED:
+    if method in BASELINES:
         return f"{method} (baseline)"
     algo, _, recipe = method.partition("+")
     return f"covrl {algo.upper()}" + (f", recipe={recipe}" if recipe else "")

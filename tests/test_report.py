@@ -256,6 +256,22 @@ def test_recipes_are_reported_apart_and_the_formation_baseline_is_known(tmp_path
     assert "| formation (baseline) |" in table
 
 
+def test_a_trained_team_of_any_recipe_is_never_a_baseline(tmp_path):
+    """A recipe the report has no column for (``recipe=residual``, or a user's own) is still
+    a trained team: labelled with its recipe, never the best baseline, even above them all."""
+    residual = make_run(tmp_path, "residual", "mappo", mean_awareness=[0.9, 0.9, 0.9])
+    result = json.loads((residual / "results.json").read_text())
+    (residual / "results.json").write_text(json.dumps({**result, "recipe": "residual"}))
+    make_run(tmp_path, "random", "random", training=False, mean_awareness=[0.1, 0.1, 0.1])
+    make_run(tmp_path, "greedy", "greedy", training=False, mean_awareness=[0.5, 0.5, 0.5])
+    methods = report.group_runs(report.find_runs([tmp_path]))[(4, 5.0, 15.0)]
+    assert report.best_baseline(methods) == "greedy"
+    assert report.best_baseline({"mappo+residual": methods["mappo+residual"]}) is None
+    assert report.method_label("mappo+residual") == "covrl MAPPO, recipe=residual"
+    assert report.method_label("greedy") == "greedy (baseline)"
+    table = report.table1_markdown(report.group_runs(report.find_runs([tmp_path])), {})
+    assert "| covrl MAPPO, recipe=residual |" in table and "residual (baseline)" not in table
+
 def make_transfer(root: Path, name: str, m: int, seed: int, mean_awareness, xi, n=4):
     """An evaluation.json of a policy trained on ``n`` agents, evaluated on ``m``."""
     folder = root / name
