@@ -3,7 +3,9 @@
 Both algorithms use the same decentralised actors (each agent acts on its own observation,
 section III-B-2). The critic of IPPO sees its own agent's observation; the critic of MAPPO
 sees every agent's observation (``AgentMLP(centralized=True)``). That flag,
-``algo.centralised_critic``, is the whole difference.
+``algo.centralised_critic``, is the whole difference; with ``model.critic_state`` MAPPO's
+critic reads the env's global state instead (:class:`StateValues`), still a choice of the
+critic alone.
 
 What an agent observes is ``model.inputs``: keys under ``"agents"``, flattened per agent and
 concatenated (``observation``, the paper's, or the learning views of
@@ -29,8 +31,7 @@ from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from covrl.baselines import BASELINES
 from covrl.envs.compiled import Compiled
-from covrl.envs.dynamics import HOLD
-from covrl.envs.grid import OPPOSITE
+from covrl.envs.grid import HOLD, OPPOSITE
 from covrl.envs.shield import MASK
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}

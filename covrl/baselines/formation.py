@@ -65,9 +65,8 @@ from tensordict.nn import TensorDictModuleBase
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
 from covrl.envs.dynamics import comm_graph
+from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.envs.shield import MASK, action_mask
-
-NORTH, SOUTH, EAST, WEST, HOLD = range(5)
 
 
 class FormationBaseline(TensorDictModuleBase):

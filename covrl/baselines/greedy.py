@@ -38,8 +38,7 @@ from tensordict.nn import TensorDictModuleBase
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
 from covrl.envs.dynamics import comm_graph, free_cells, graph, move
-
-HOLD = 4
+from covrl.envs.grid import HOLD
 
 
 def connected(position: torch.Tensor, comm_d2: int, alive: torch.Tensor) -> torch.Tensor:

@@ -27,8 +27,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
-
-NORTH, SOUTH, EAST, WEST = 0, 1, 2, 3
+from covrl.envs.grid import EAST, NORTH, SOUTH, WEST
 
 
 def strips(n_agents: int, width: int, height: int) -> tuple[torch.Tensor, torch.Tensor]:

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from covrl.envs import shield, views
-from covrl.envs.grid import MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
+from covrl.envs.grid import HOLD, MOVES, max_sq_cells, off_diagonal, pairwise_sq_dist
 
 # Last-visit record of a cell nobody has sensed yet: <= k - h_T for every step k.
 NEVER = -(2**30)
@@ -257,7 +257,6 @@ class CoverageState(NamedTuple):
 
 
 NEVER_FAILS = -1
-HOLD = 4  # the action index of "stay" in eq. (6)
 
 
 def alive(failure_step: torch.Tensor | None, step: torch.Tensor) -> torch.Tensor | None:

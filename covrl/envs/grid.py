@@ -8,6 +8,7 @@ import torch
 
 MOVES = ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 0))  # eq. (6): north, south, east, west, hold
 OPPOSITE = tuple(MOVES.index((-dx, -dy)) for dx, dy in MOVES)  # the move that undoes each
+NORTH, SOUTH, EAST, WEST, HOLD = range(len(MOVES))  # the action index of each move
 
 
 def max_sq_cells(radius: float, cell_size: float) -> int:

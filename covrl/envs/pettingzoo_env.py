@@ -21,9 +21,7 @@ from pettingzoo import ParallelEnv
 
 from covrl.envs.coverage import CoverageEnv
 from covrl.envs.dynamics import REWARD_TERMS
-from covrl.envs.grid import MOVES
-
-HOLD = MOVES.index((0, 0))
+from covrl.envs.grid import HOLD, MOVES
 
 
 class CoverageParallelEnv(ParallelEnv):
