@@ -28,7 +28,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/train_speed.py
 
-# Table I: the 60 baseline evaluations, then 144 trainings (2 recipes x 2 algorithms x 12
+# Table I: the 72 baseline evaluations, then 144 trainings (2 recipes x 2 algorithms x 12
 # configurations x 3 seeds, 2 at a time, one core each, seed by seed), then the report.
 # Resumable: run it again and it goes on where it stopped (experiments/table1.sh).
 table1: $(STAMP)

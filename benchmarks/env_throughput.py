@@ -17,9 +17,9 @@ For each grid, number of agents N and batch size B it times, per step of all B e
 
 Every time is the median over rounds that time one block of calls of every path in turn,
 after warm-up, so that a slow spell of the (shared) machine falls on all paths alike. It
-prints tables, ratios and the issue's targets as PASS / MISS; it asserts nothing. The effect
-of the malloc tuning of :mod:`covrl.envs.malloc` is measured in a child process with it
-turned off.
+prints tables, ratios and the targets of ``docs/performance.md`` as PASS / MISS; it asserts
+nothing. The effect of the malloc tuning of :mod:`covrl.envs.malloc` is measured in a child
+process with it turned off.
 
     .venv/bin/python benchmarks/env_throughput.py           # the full grid
     .venv/bin/python benchmarks/env_throughput.py --quick   # 30x30, N = 4, B in {1, 64, 1024}
@@ -233,7 +233,7 @@ def report(rows: list[dict], malloc: dict | None) -> None:
 
 
 def targets(rows: list[dict]) -> None:
-    """PASS / MISS for the issue's targets, on the rows of :data:`TARGET`'s grid and N."""
+    """PASS / MISS for the targets, on the rows of :data:`TARGET`'s grid and N."""
     at = {r["batch"]: r for r in rows
           if r["grid"] == TARGET["grid"] and r["n_agents"] == TARGET["n_agents"]}
     checks = []

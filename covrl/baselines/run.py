@@ -4,10 +4,10 @@ policies.
 ``covrl-baseline baseline=greedy env.n_agents=6`` writes ``results.json`` (everything
 :func:`covrl.evaluate.evaluate` returns, plus what :func:`covrl.runs.run_once` records) into
 the Hydra run dir, and does nothing if it is already there, so an interrupted multirun can
-simply be started again. The twelve paper configurations for all three baselines::
+simply be started again. The twelve paper configurations for every baseline::
 
-    covrl-baseline -m baseline=random,lawnmower,greedy env.n_agents=2,4,6 \\
-        env.sensing_radius=5,7 env.comm_range=5,15
+    covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \\
+        env.n_agents=2,4,6 env.sensing_radius=5,7 env.comm_range=5,15
 """
 
 from __future__ import annotations

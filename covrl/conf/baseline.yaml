@@ -1,8 +1,9 @@
-# covrl-baseline baseline=<random|lawnmower|greedy>: score a non-learned controller with
-# the same evaluation as the learned policies (Table I metrics). `device` and `threads`
-# (covrl/config.py, RunConfig) apply as in covrl-train. The twelve paper configurations:
-#   covrl-baseline -m baseline=random,lawnmower,greedy env.n_agents=2,4,6 \
-#     env.sensing_radius=5,7 env.comm_range=5,15
+# covrl-baseline baseline=<random|lawnmower|greedy|formation|formation_local|formation_tree>:
+# score a non-learned controller with the same evaluation as the learned policies (Table I
+# metrics). `device` and `threads` (covrl/config.py, RunConfig) apply as in covrl-train. The
+# twelve paper configurations for every baseline:
+#   covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \
+#     env.n_agents=2,4,6 env.sensing_radius=5,7 env.comm_range=5,15
 defaults:
   - baseline_run_schema
   - baseline: greedy

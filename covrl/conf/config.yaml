@@ -10,7 +10,8 @@ defaults:
   - train: default
   - logger: tensorboard
   - eval: default
-  - recipe: paper          # paper | covrl (covrl/conf/recipe/): a whole set-up at once
+  # a whole set-up at once (covrl/conf/recipe/): paper | covrl | covrl_local | covrl_wide | shared | residual
+  - recipe: paper
   - _self_
   - experiment: null       # e.g. experiment=table1 (conf/experiment/)
 

@@ -51,8 +51,9 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     (the normalised map Z of eq. 7, the same numbers as the observation's tail),
     ``("agents", "mean_z") [B, N, 1]`` (its mean over the cells, what Table I averages),
     ``("agents", "position") [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness")
-    [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its five terms under
-    ``("agents", "info")``, ``("agents", "collided") [B, N, 1]`` (the flag of 8e),
+    [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its terms
+    (``dynamics.REWARD_TERMS``) under ``("agents", "info")``, ``("agents", "collided")
+    [B, N, 1]`` (the flag of 8e),
     ``("agents", "alive") [B, N, 1]`` (False once an agent has failed), ``lambda2``,
     ``connected``, ``n_clusters`` (over the working agents) and the done flags ``[B, 1]``.
     Reset inputs: ``("agents", "position") [B, N, 2]`` (else drawn by ``init``) and

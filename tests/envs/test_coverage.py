@@ -134,7 +134,7 @@ def test_invariants_hold_on_random_rollouts(n_agents, width, height, sensing, co
     assert (zeta > 0).all()  # (3), lower bound
     assert (zeta <= n_agents * beta / alpha * (1 + 1e-5)).all()  # (3), upper bound
     connected = data["connected"]
-    if n_agents == 1:  # the spec's lambda_2 of a single agent is 0, yet it is one cluster
+    if n_agents == 1:  # docs/model.md's lambda_2 of a single agent is 0, yet it is one cluster
         assert connected.all() and (data["lambda2"] == 0).all()
     else:
         assert torch.equal(connected, data["lambda2"] > 0)
