@@ -306,10 +306,9 @@ def pair_alive(alive: torch.Tensor) -> torch.Tensor:
 def collision_flags(position: torch.Tensor, collision_d2: int,
                     alive: torch.Tensor | None = None) -> torch.Tensor:
     """Flag of (8e): agent i is within the collision distance of some j != i. ``[B, N]``.
-    A failed agent (``alive [B, N]`` False) has left the mission: it collides with nobody."""
-    close = pairwise_sq_dist(position) <= collision_d2
-    close = close & off_diagonal(position.shape[1], position.device)
-    return (close if alive is None else close & pair_alive(alive)).any(-1)
+    A failed agent (``alive [B, N]`` False) has left the mission: it collides with nobody.
+    The pairs are those of :func:`comm_graph` at the collision distance."""
+    return comm_graph(position, collision_d2, alive).any(-1)
 
 
 def resolve_collisions(position: torch.Tensor, free: torch.Tensor,
