@@ -37,6 +37,7 @@ import statistics
 import subprocess
 import sys
 import time
+import warnings
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -118,7 +119,9 @@ def collector_batches(env: CoverageEnv, batch: int):
     steps = max(1, min(COLLECTOR_STEPS, COLLECTOR_BYTES // bytes_per_step))
     policy = TensorDictModule(RandomMoves(), in_keys=[("agents", "position")],
                               out_keys=[("agents", "action")])
-    collector = make_collector(env, policy, batch * steps, -1, env.device)
+    with warnings.catch_warnings():  # TorchRL warns that a policy without parameters
+        warnings.filterwarnings("ignore", "A policy device was provided")  # has none to place
+        collector = make_collector(env, policy, batch * steps, -1, env.device)
     batches = iter(collector)
     next(batches)  # the first batch includes the reset and the buffers' allocation
     return (lambda: next(batches)), steps, collector
