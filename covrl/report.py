@@ -67,7 +67,8 @@ from covrl.atomic import write_atomic
 # (recipe=covrl with 256-256 and with 64-64, as it was for the Table I runs labelled so) and
 # recipe=covrl (the project's best).
 RECIPES = ("", "+shared", "+covrl_wide", "+covrl_local", "+covrl")
-LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ("ippo", "mappo"))
+ALGORITHMS = ("ippo", "mappo")  # as covrl.config.ALGOS, not imported from there: it loads torch
+LEARNED = tuple(f"{algo}{recipe}" for recipe in RECIPES for algo in ALGORITHMS)
 BASELINES = ("random", "lawnmower", "greedy", "formation", "formation_local",
              "formation_tree")  # display order
 PAPER = "paper (PPO)"
@@ -277,10 +278,16 @@ def pooled_mean(runs: Sequence[Run], key: str = "mean_awareness") -> float:
     return statistics.fmean(values) if values else -math.inf
 
 
+def is_trained(method: str) -> bool:
+    """Whether ``method`` is a trained team (``ippo``, ``mappo+<any recipe>``), not a
+    controller or the paper's printed row."""
+    return method.partition("+")[0] in ALGORITHMS
+
+
 def best_baseline(methods: dict[str, list[Run]], exclude: Sequence[str] = ()) -> str | None:
-    """The baseline (of :data:`BASELINES`, less ``exclude``) with the highest mean awareness
-    among ``methods``; a trained method of any recipe is never one."""
-    names = [m for m in methods if m in BASELINES and m not in exclude]
+    """The non-learned controller (less ``exclude``) with the highest mean awareness among
+    ``methods``; a trained team of any recipe is never one."""
+    names = [m for m in methods if not is_trained(m) and m != PAPER and m not in exclude]
     return max(method_order(names), key=lambda m: pooled_mean(methods[m]), default=None)
 
 
@@ -298,7 +305,7 @@ def fmt_config(config: Config) -> str:
 def method_label(method: str) -> str:
     if method == PAPER:
         return PAPER
-    if method in BASELINES:
+    if not is_trained(method):
         return f"{method} (baseline)"
     algo, _, recipe = method.partition("+")
     return f"covrl {algo.upper()}" + (f", recipe={recipe}" if recipe else "")
@@ -482,7 +489,7 @@ def transfer_markdown(transfers: Sequence[Run],
         at = {m: groups.get((m, sigma, comm), {}) for m in ms}
         for method in method_order({name for methods in at.values() for name in methods}):
             cells = [transfer_cell(at[m].get(method, [])) for m in ms]
-            label = method_label(method) + ("" if method in BASELINES else ", trained at M")
+            label = method_label(method) + (", trained at M" if is_trained(method) else "")
             lines.append(f"| {label} | {sigma:g} | {comm:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -258,7 +258,8 @@ def test_recipes_are_reported_apart_and_the_formation_baseline_is_known(tmp_path
 
 def test_a_trained_team_of_any_recipe_is_never_a_baseline(tmp_path):
     """A recipe the report has no column for (``recipe=residual``, or a user's own) is still
-    a trained team: labelled with its recipe, never the best baseline, even above them all."""
+    a trained team: labelled with its recipe, never the best baseline, even above them all;
+    a controller the report does not know is still a baseline."""
     residual = make_run(tmp_path, "residual", "mappo", mean_awareness=[0.9, 0.9, 0.9])
     result = json.loads((residual / "results.json").read_text())
     (residual / "results.json").write_text(json.dumps({**result, "recipe": "residual"}))
@@ -269,6 +270,7 @@ def test_a_trained_team_of_any_recipe_is_never_a_baseline(tmp_path):
     assert report.best_baseline({"mappo+residual": methods["mappo+residual"]}) is None
     assert report.method_label("mappo+residual") == "covrl MAPPO, recipe=residual"
     assert report.method_label("greedy") == "greedy (baseline)"
+    assert report.method_label("voronoi") == "voronoi (baseline)"
     table = report.table1_markdown(report.group_runs(report.find_runs([tmp_path])), {})
     assert "| covrl MAPPO, recipe=residual |" in table and "residual (baseline)" not in table
 
