@@ -9,6 +9,7 @@ from torchrl.envs import EnvBase
 
 from covrl.envs import compiled, dynamics
 from covrl.envs.dynamics import REWARD_TERMS, CoverageParams, CoverageState
+from covrl.envs.grid import HOLD
 from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 
 # per agent, when asked for
@@ -219,7 +220,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             ))
         out = dynamics.reset_outputs(self.state, self.params)
         if self.params.last_move:
-            hold = torch.full((b, self.n_agents), dynamics.HOLD, device=self.device)
+            hold = torch.full((b, self.n_agents), HOLD, device=self.device)
             self._last_move = hold if self._last_move is None else torch.where(
                 mask.unsqueeze(-1), hold, self._last_move)
             out["last_move"] = self._last_move

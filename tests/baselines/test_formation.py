@@ -6,10 +6,10 @@ from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from covrl.baselines import FormationBaseline, LocalFormationBaseline, TreeFormationBaseline
-from covrl.baselines.formation import EAST, HOLD, NORTH, SOUTH, WEST, relay
+from covrl.baselines.formation import relay
 from covrl.envs import CoverageEnv
 from covrl.envs.dynamics import comm_graph, reachability
-from covrl.envs.grid import MOVES
+from covrl.envs.grid import EAST, HOLD, MOVES, NORTH, SOUTH, WEST
 
 
 def test_spacing_lanes_and_rows_follow_sigma_and_r():

@@ -6,10 +6,9 @@ from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from covrl.baselines import GreedyBaseline
-from covrl.baselines.greedy import HOLD
-from covrl.baselines.lawnmower import EAST, NORTH, SOUTH, WEST
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
+from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.evaluate import evaluate
 
 

@@ -5,9 +5,10 @@ import torch
 from torchrl.envs.utils import step_mdp
 
 from covrl.baselines import LawnmowerBaseline
-from covrl.baselines.lawnmower import EAST, NORTH, SOUTH, WEST, strips, tour_action
+from covrl.baselines.lawnmower import strips, tour_action
 from covrl.config import env_kwargs
 from covrl.envs import CoverageEnv
+from covrl.envs.grid import EAST, NORTH, SOUTH, WEST
 from covrl.evaluate import evaluate
 
 STEP = {NORTH: (0, 1), SOUTH: (0, -1), EAST: (1, 0), WEST: (-1, 0)}
