@@ -148,7 +148,8 @@ class Config(RunConfig):
     train: TrainConfig = MISSING
     logger: LoggerConfig = MISSING
     eval: EvalConfig = MISSING
-    recipe: str = MISSING           # the name of the recipe group's choice
+    recipe: str = MISSING           # the frozen name of the recipe group's choice
+    recipe_algo: str | None = None  # the only algorithm the recipe works with; None: either
 
 
 @dataclass
@@ -257,6 +258,9 @@ def validate(cfg) -> None:
              cfg.algo.centralised_critic,
              f"{ALGOS[cfg.algo.name]} for algo.name={cfg.algo.name!r} (pick the algorithm "
              f"with algo=ippo or algo=mappo)")
+    _require(cfg.recipe_algo in (None, cfg.algo.name), "algo", cfg.algo.name,
+             f"{cfg.recipe_algo!r} under recipe={cfg.recipe} (the recipe pins its algorithm; "
+             f"drop the algo override)")
     _require(cfg.model.activation in ACTIVATIONS, "model.activation", cfg.model.activation,
              f"one of {ACTIVATIONS}")
     _require(len(cfg.model.num_cells) >= 1 and min(cfg.model.num_cells) >= 1,

@@ -26,7 +26,7 @@ from covrl.atomic import write_atomic, write_json_atomic
 from covrl.checkpoint import load_checkpoint, selected_actor
 from covrl.config import CONF_DIR, env_kwargs
 from covrl.envs import CoverageEnv, dynamics
-from covrl.metrics import cluster_fractions, connectivity_score, table1_awareness
+from covrl.metrics import METRICS, Episodes, cluster_fractions, table1_awareness
 from covrl.models import make_actor
 from covrl.runs import start, table1_row
 
@@ -143,17 +143,11 @@ def summarise(stats: dict[str, torch.Tensor], n_agents: int, free: torch.Tensor)
     z_final, revisit_age = stats["z_final"][..., free], stats["revisit_age"][..., free]
     alive = stats["alive"]  # [E, T, N]
     working = alive[:, -1] | ~alive[:, -1].any(-1, keepdim=True)
-    episode = table1_awareness(stats["z_mean"], z_final, working)
-    episode["connectivity_score"] = connectivity_score(stats["n_clusters"], n_agents,
-                                                       alive.sum(-1))
-    best = episode["best_agent"]
+    best = table1_awareness(stats["z_mean"], z_final, working)["best_agent"]
+    episodes = Episodes(stats, z_final, revisit_age, best, n_agents)
+    episode = {name: metric.of(episodes) for name, metric in METRICS.items()}
+    episode["best_agent"] = best
     rows = torch.arange(len(best))
-    episode["connected_fraction"] = (stats["n_clusters"] <= 1).float().mean(-1)
-    episode["cells_above_0.9"] = (z_final[rows, best] > 0.9).float().mean(-1)
-    episode["revisit_interval"] = revisit_age[rows, best].mean(-1)
-    episode["collisions"] = stats["collided"].float().sum((1, 2))
-    episode["mean_lambda2"] = stats["lambda2"].mean(-1)
-    episode["episode_reward"] = stats["reward"].sum(1).mean(-1)
     best_curve = stats["z_mean"][rows, :, best]  # [E, T], the Table I agent over time
     if not alive.all():
         episode.update(failure_awareness(best_curve, alive))

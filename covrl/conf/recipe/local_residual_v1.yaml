@@ -1,0 +1,16 @@
+# @package _global_
+# Frozen (was `recipe=covrl_local`). Ingredients: shield + shared 64-64 actor + the awareness
+# reward + a hand-written prior that picks the moves: the decentralised one-hop formation sweep
+# (baseline=formation_local; each agent reads its own and its linked neighbours' positions),
+# PPO's logits added to model.prior_logit on its move; no undoing one's own last move unless
+# the prior does (model.no_reversal, with env.last_move). Runs with either algo.
+recipe: local_residual_v1
+env:
+  shield: true
+  reward: awareness
+  last_move: true
+model:
+  share_params: true
+  prior: formation_local
+  no_reversal: true
+  num_cells: [64, 64]
