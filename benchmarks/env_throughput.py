@@ -43,7 +43,8 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from covrl.envs import CoverageEnv, dynamics
+from covrl.envs import CoverageEnv
+from covrl.envs import step as step_module
 from covrl.envs.malloc import keep_freed_memory
 from covrl.envs.reference import ReferenceCoverage
 from covrl.train import make_collector
@@ -156,9 +157,9 @@ def measure(grid: int, n_agents: int, batch: int, paths, min_time: float,
     eager.reset()
     out, calls, collector = {}, {"floor": (floor_call(eager), 1)}, None
     if "pure eager" in paths:
-        calls["pure eager"] = (PureStep(dynamics.step, eager, actions), 1)
+        calls["pure eager"] = (PureStep(step_module.step, eager, actions), 1)
     if paths & {"pure compiled", "env compiled", "collector"}:
-        first = PureStep(dynamics.compiled_step(), eager, actions)
+        first = PureStep(step_module.compiled_step(), eager, actions)
         start = time.perf_counter()
         first()
         out["compile s"] = time.perf_counter() - start

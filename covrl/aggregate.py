@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 from matplotlib.figure import Figure
 
-from covrl.envs.dynamics import REWARD_TERMS
+from covrl.envs.rewards import REWARD_TERMS
 from covrl.report import (
     COLOURS,
     LEARNED,

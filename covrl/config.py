@@ -19,7 +19,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from covrl.envs.dynamics import CoverageParams
+from covrl.envs.params import CoverageParams
 
 CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 

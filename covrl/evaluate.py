@@ -25,7 +25,9 @@ from covrl import config as config_module
 from covrl.atomic import write_atomic, write_json_atomic
 from covrl.checkpoint import load_checkpoint, selected_actor
 from covrl.config import CONF_DIR, env_kwargs
-from covrl.envs import CoverageEnv, dynamics
+from covrl.envs import CoverageEnv
+from covrl.envs import params
+from covrl.envs import physics
 from covrl.metrics import METRICS, Episodes, cluster_fractions, table1_awareness
 from covrl.models import make_actor
 from covrl.runs import start, table1_row
@@ -85,7 +87,7 @@ def failure_schedule(episodes: int, n_agents: int, failures: int, step: int,
                          f"be >= 0")
     order = torch.rand(episodes, n_agents, generator=torch.Generator().manual_seed(seed))
     failing = order.argsort(-1).argsort(-1) < failures  # the `failures` smallest draws
-    return torch.where(failing, step, dynamics.NEVER_FAILS)
+    return torch.where(failing, step, physics.NEVER_FAILS)
 
 
 @torch.no_grad()
@@ -187,7 +189,7 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
     start = time.perf_counter()
     stats = rollout_statistics(env, policy, sample=eval_cfg.sample, progress=progress,
                                failure_step=failures)
-    result = summarise(stats, env.n_agents, dynamics.free_cells(env.params, "cpu").flatten())
+    result = summarise(stats, env.n_agents, params.free_cells(env.params, "cpu").flatten())
     result["eval_seconds"] = time.perf_counter() - start
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)

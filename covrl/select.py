@@ -17,7 +17,7 @@ from __future__ import annotations
 from omegaconf import OmegaConf
 
 from covrl.config import iterations
-from covrl.envs import dynamics
+from covrl.envs import params
 from covrl.evaluate import make_eval_env, rollout_statistics, summarise
 from covrl.models import RolloutPolicy
 
@@ -39,7 +39,7 @@ class Selection:
                                                     "seed": self.seed})
             self.env = make_eval_env(cfg.env, validation, device, compile=compile)
             self.policy = RolloutPolicy(actor, compile=compile)
-            self.free = dynamics.free_cells(self.env.params, "cpu").flatten()
+            self.free = params.free_cells(self.env.params, "cpu").flatten()
 
     def due(self, iteration: int) -> bool:
         """Whether the actor after ``iteration`` (1-based) iterations is scored."""

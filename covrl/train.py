@@ -26,7 +26,7 @@ from covrl.checkpoint import TrainingCheckpoint
 from covrl.config import CONF_DIR, env_kwargs, iterations, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import MAPS
-from covrl.envs.dynamics import REWARD_TERMS
+from covrl.envs.rewards import REWARD_TERMS
 from covrl.evaluate import evaluate
 from covrl.interrupt import StopRequest
 from covrl.metrics import connectivity_score

@@ -9,7 +9,7 @@ over an episode (mean over agents and over the 10 evaluation episodes: eval seed
 collision resolution off, the shield's env as recipe=shared trains in); the last two columns
 are the refresh reward's term per step with h_Z = 1 (env.reward=refresh, docs/model.md), on
 the scale of the mean awareness, and the overlap of sensing disks per agent and step
-(dynamics.disk_overlap, what env.h_O weighs).
+(MISSING_disk_overlap.disk_overlap, what env.h_O weighs).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ import torch
 
 from covrl.baselines import BASELINES
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import REWARD_TERMS, CoverageParams
+from covrl.envs.params import CoverageParams
+from covrl.envs.rewards import REWARD_TERMS
 from covrl.metrics import table1_awareness
 
 ROWS = ["2:7:15", "4:5:5", "6:7:5", "3:6:8"]

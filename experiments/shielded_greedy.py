@@ -21,7 +21,7 @@ from covrl.baselines import GreedyBaseline
 from covrl.config import compose_config, env_kwargs
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
-from covrl.envs.dynamics import comm_graph
+from covrl.envs.graph import comm_graph
 from covrl.envs.shield import action_mask
 from covrl.evaluate import evaluate
 

@@ -20,7 +20,7 @@ from covrl import runs
 from covrl.checkpoint import TrainingCheckpoint, load_checkpoint
 from covrl.config import validate
 from covrl.envs import CoverageEnv
-from covrl.envs.dynamics import CoverageParams
+from covrl.envs.params import CoverageParams
 from covrl.evaluate import evaluate, policy_from_checkpoint
 from covrl.interrupt import StopRequest
 from covrl.models import InputNorm, make_actor

@@ -64,7 +64,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
-from covrl.envs.dynamics import comm_graph
+from covrl.envs.graph import comm_graph
 from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.envs.shield import MASK, action_mask
 

@@ -37,7 +37,9 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
-from covrl.envs.dynamics import comm_graph, free_cells, graph, move
+from covrl.envs.graph import comm_graph, graph
+from covrl.envs.params import free_cells
+from covrl.envs.physics import move
 from covrl.envs.grid import HOLD
 
 

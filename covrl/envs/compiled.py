@@ -1,4 +1,4 @@
-"""Choosing the step a ``CoverageEnv`` runs: :func:`dynamics.step` compiled or as is.
+"""Choosing the step a ``CoverageEnv`` runs: :func:`step_module.step` compiled or as is.
 
 ``CoverageEnv(compile="auto")``, the default, compiles where it pays and where it can:
 from :data:`AUTO_MIN_ENVS` envs on, when ``torch.compile`` has a backend for the device (a C++
@@ -20,7 +20,8 @@ import time
 
 import torch
 
-from covrl.envs import dynamics
+from covrl.envs import params, physics
+from covrl.envs import step as step_module
 
 # At B = 64 the compiled step saves ~4 ms a step (30x30, N = 4) and compiling costs ~7 s:
 # it pays back within four 500-step episodes. Below, a one-off evaluation would not gain.
@@ -68,17 +69,17 @@ def wants_compile(compile, num_envs: int) -> bool:
 def choose_step(compile, num_envs: int, device: torch.device, **compile_kwargs):
     """The step function for ``CoverageEnv(num_envs, compile=compile)`` on ``device``."""
     if not wants_compile(compile, num_envs):
-        return dynamics.step
+        return step_module.step
     reason = missing_backend(device)
     if reason is not None:
         announce(f"running the step eagerly: torch.compile cannot run on {device} ({reason})")
-        return dynamics.step
-    return Compiled(dynamics.step, dynamics.compiled_step(**compile_kwargs), "the step",
+        return step_module.step
+    return Compiled(step_module.step, step_module.compiled_step(**compile_kwargs), "the step",
                     step_shape)
 
 
-def step_shape(state: dynamics.CoverageState, action: torch.Tensor,
-               p: dynamics.CoverageParams) -> str:
+def step_shape(state: physics.CoverageState, action: torch.Tensor,
+               p: params.CoverageParams) -> str:
     b, n, h, w = state.awareness.shape
     return f"B={b}, N={n}, {w}x{h}"
 

@@ -7,9 +7,12 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from covrl.envs import compiled, dynamics
-from covrl.envs.dynamics import REWARD_TERMS, CoverageParams, CoverageState
+from covrl.envs import compiled, grid, observations, physics
+from covrl.envs import step as step_module
 from covrl.envs.grid import HOLD
+from covrl.envs.params import CoverageParams
+from covrl.envs.physics import CoverageState
+from covrl.envs.rewards import REWARD_TERMS
 from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 
 # per agent, when asked for
@@ -53,7 +56,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     ``("agents", "mean_z") [B, N, 1]`` (its mean over the cells, what Table I averages),
     ``("agents", "position") [B, N, 2]`` int64 ``(x, y)``, ``("agents", "awareness")
     [B, N, H, W]`` (raw zeta), ``("agents", "reward") [B, N, 1]`` and its terms
-    (``dynamics.REWARD_TERMS``) under ``("agents", "info")``, ``("agents", "collided")
+    (``rewards.REWARD_TERMS``) under ``("agents", "info")``, ``("agents", "collided")
     [B, N, 1]`` (the flag of 8e),
     ``("agents", "alive") [B, N, 1]`` (False once an agent has failed), ``lambda2``,
     ``connected``, ``n_clusters`` (over the working agents) and the done flags ``[B, 1]``.
@@ -66,7 +69,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     the previous step, hold after a reset; the step's input handed back, not simulator state).
     ``maps`` names the per-cell outputs written (default all of :data:`MAPS`): a rollout
     stores every key at every step, so a learner keeps only the maps its model reads.
-    ``global_state=True`` adds ``state [B, 2N + W*H]`` (:func:`dynamics.global_state`: all
+    ``global_state=True`` adds ``state [B, 2N + W*H]`` (:func:`observations.global_state`: all
     positions and the team's map), for a centralised critic; no agent reads it.
     """
 
@@ -83,7 +86,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         self.global_state = bool(global_state)
         self.params = CoverageParams(**params)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
-        self._step_fn = dynamics.step
+        self._step_fn = step_module.step
         self.state: CoverageState | None = None
         self._last_move: torch.Tensor | None = None  # with last_move=True: the last action
         self._make_specs()
@@ -102,7 +105,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         return isinstance(fn, compiled.Compiled) and fn.fn is fn.compiled
 
     def compile(self, **kwargs) -> CoverageEnv:
-        """Run the pure :func:`dynamics.step` through ``torch.compile``; ``kwargs`` go to it.
+        """Run the pure :func:`step_module.step` through ``torch.compile``; ``kwargs`` go to it.
 
         ``EnvBase.compile`` would compile ``step_and_maybe_reset`` and leave ``step`` eager;
         compiling the tensor maths alone serves both, and the tensordict wiring around it has
@@ -122,8 +125,8 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
 
     def record_age(self) -> torch.Tensor:
         """Steps since each agent's last-visit record of each cell ``[B, N, H, W]``
-        (:func:`dynamics.record_age`)."""
-        return dynamics.record_age(self.state)
+        (:func:`physics.record_age`)."""
+        return physics.record_age(self.state)
 
     def _make_specs(self) -> None:
         p = self.params
@@ -197,20 +200,20 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         if given is not None:
             position = self._check_positions(given.to(self.device))
         else:
-            position = dynamics.initial_positions(b, self.params, self._generator, self.device)
+            position = physics.initial_positions(b, self.params, self._generator, self.device)
         failure_step = None if tensordict is None else tensordict.get(
             ("agents", "failure_step"), None)
         if failure_step is not None:
             failure_step = self._check_failure_steps(failure_step.to(self.device))
         else:
-            failure_step = dynamics.failure_steps(b, self.params, self._generator, self.device)
-        fresh = dynamics.initial_state(position, self.params, failure_step)
+            failure_step = physics.failure_steps(b, self.params, self._generator, self.device)
+        fresh = physics.initial_state(position, self.params, failure_step)
         if self.state is None or mask.all():
             self.state = fresh
         else:
             old = self.state
             if (fresh.failure_step is None) != (old.failure_step is None):  # one can fail
-                never = torch.full((b, self.n_agents), dynamics.NEVER_FAILS, device=self.device)
+                never = torch.full((b, self.n_agents), physics.NEVER_FAILS, device=self.device)
                 fresh, old = (s if s.failure_step is not None else s._replace(failure_step=never)
                               for s in (fresh, old))
             self.state = CoverageState(*(
@@ -218,7 +221,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
                 torch.where(mask.view(-1, *([1] * (new.dim() - 1))), new, kept)
                 for new, kept in zip(fresh, old, strict=True)
             ))
-        out = dynamics.reset_outputs(self.state, self.params)
+        out = observations.reset_outputs(self.state, self.params)
         if self.params.last_move:
             hold = torch.full((b, self.n_agents), HOLD, device=self.device)
             self._last_move = hold if self._last_move is None else torch.where(
@@ -240,8 +243,8 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             raise ValueError(f"('agents', 'position') of agent {agent} in env {env} is "
                              f"{position[env, agent].tolist()}, outside D: x must be in "
                              f"0..{w - 1} and y in 0..{h - 1}")
-        same = dynamics.pairwise_sq_dist(position) == 0
-        same &= dynamics.off_diagonal(n, position.device)
+        same = grid.pairwise_sq_dist(position) == 0
+        same &= grid.off_diagonal(n, position.device)
         if same.any():
             env, i, j = same.nonzero()[0].tolist()
             raise ValueError(f"('agents', 'position'): agents {i} and {j} of env {env} are both "
@@ -255,7 +258,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
             raise ValueError(f"('agents', 'failure_step') has shape {tuple(failure_step.shape)} "
                              f"and dtype {failure_step.dtype}; expected integers "
                              f"[num_envs, n_agents] = [{b}, {n}]")
-        if (failure_step < dynamics.NEVER_FAILS).any():
+        if (failure_step < physics.NEVER_FAILS).any():
             raise ValueError(f"('agents', 'failure_step') must be -1 (never) or a step >= 0; "
                              f"got {failure_step.min().item()}")
         return failure_step.long()
@@ -299,7 +302,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
         if "reward" in out:
             agents["reward"] = out["reward"].unsqueeze(-1)
         truncated = out["truncated"].unsqueeze(-1)
-        root = ({"state": dynamics.global_state(out["observation"], out["alive"])}
+        root = ({"state": observations.global_state(out["observation"], out["alive"])}
                 if self.global_state else {})
         return unsafe(
             {

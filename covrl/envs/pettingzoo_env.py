@@ -20,8 +20,8 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from covrl.envs.coverage import CoverageEnv
-from covrl.envs.dynamics import REWARD_TERMS
 from covrl.envs.grid import HOLD, MOVES
+from covrl.envs.rewards import REWARD_TERMS
 
 
 class CoverageParallelEnv(ParallelEnv):

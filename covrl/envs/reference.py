@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from covrl.envs.dynamics import NEVER, CoverageParams
+from covrl.envs.params import NEVER, CoverageParams
 
 MOVES = ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 0))  # eq. (6): north, south, east, west, hold
 
@@ -34,15 +34,6 @@ class ReferenceCoverage:
         with np.errstate(over="ignore"):
             return np.where(zeta <= 1, zeta / (1 + zeta**10) ** 0.1,
                             1 / (1 + zeta ** -10.0) ** 0.1)
-
-    @staticmethod
-    def lasting(zeta, alpha):
-        """sum over k >= 0 of min(zeta (1 - alpha)^k, 1), term by term until it is tiny."""
-        total, term = np.zeros_like(zeta), np.array(zeta, dtype=np.float64)
-        while np.any(term >= 1):
-            total += np.minimum(term, 1)
-            term = term * (1 - alpha)
-        return total + term / alpha  # the rest of the sum, all below 1: geometric
 
     def _sensed(self, q, i):
         xs, ys = self.cells
@@ -107,18 +98,7 @@ class ReferenceCoverage:
             z_old = self.normalise(old_zeta)
             out = {k_: np.zeros(n) for k_ in
                    ("awareness_gain", "exploration", "connectivity", "boundary", "collision",
-                    "awareness", "overlap")}
-            if p.reward == "refresh":  # each agent's part of what the team's sensing restores
-                alpha = np.asarray(p.alpha)
-                sensing = np.array([p.betas[j] * sensed[j] for j in range(n)])
-                total = sensing.sum(0)
-                decayed = (1 - alpha) * old_zeta.max(0)
-                lasting = self.lasting(decayed + total, alpha) - self.lasting(decayed, alpha)
-                for i in range(n):
-                    part = np.divide(sensing[i], total, out=np.zeros_like(total),
-                                     where=total > 0)
-                    out["awareness"][i] = (p.h_Z * n / self.free.sum()
-                                           * np.sum((lasting * part)[self.free]))
+                    "awareness")}
             for i in range(n):
                 members = [j for j in range(n) if hood[i][j]]
                 zmax = np.max([old_zeta[j] for j in members], axis=0)
@@ -132,16 +112,12 @@ class ReferenceCoverage:
                 z_new = self.normalise(self.zeta[e, i])
                 if p.reward == "awareness":
                     out["awareness"][i] = p.h_Z * np.mean(z_new[self.free])
-                elif p.reward != "refresh":
+                else:
                     out["awareness_gain"][i] = p.h_A * np.sum((z_new - z_old[i])[self.free])
                     out["exploration"][i] = p.h_E * explore.sum()
                 out["connectivity"][i] = p.h_C if clusters == 1 else -p.h_D
                 out["boundary"][i] = -p.h_B * oob[i]
                 out["collision"][i] = -p.h_S * collided[i]
-                radii = p.sensing_radii
-                out["overlap"][i] = -p.h_O * sum(
-                    max(0.0, 1 - p.cell_size * d2(pos[i], pos[j]) ** 0.5 / (radii[i] + radii[j]))
-                    for j in range(n) if j != i)
             out["reward"] = sum(out[t] for t in list(out))
             out.update(lambda2=lambda2, connected=clusters == 1, n_clusters=clusters,
                        collided=collided, truncated=k >= p.max_steps)

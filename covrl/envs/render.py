@@ -24,7 +24,7 @@ from PIL import Image
 from tensordict import TensorDictBase
 
 from covrl.atomic import write_atomic
-from covrl.envs import dynamics
+from covrl.envs import graph, physics
 from covrl.envs.coverage import working_agents
 
 CONNECTED_COLOUR = (0.10, 0.75, 0.10)
@@ -42,7 +42,7 @@ class FrameRenderer:
     :meth:`close`.
 
     ``env`` gives the geometry: ``grid_size``, ``cell_size``, ``sensing_radii``, ``n_agents``
-    and ``params.comm_d2`` (links are decided exactly as in :func:`dynamics.graph`).
+    and ``params.comm_d2`` (links are decided exactly as in :func:`graph.graph`).
     """
 
     def __init__(self, env):
@@ -119,12 +119,12 @@ class FrameRenderer:
             raise ValueError(f"agent={agent} is not allowed: agent must be None (max over "
                              f"agents) or in 0..{self.n_agents - 1}")
         position = position[env_index:env_index + 1].long().cpu()
-        z = dynamics.normalise(td.get(("agents", "awareness"))[env_index].float().cpu())
+        z = physics.normalise(td.get(("agents", "awareness"))[env_index].float().cpu())
         z_map = z.amax(0) if agent is None else z[agent]
 
         alive = working_agents(td)[env_index:env_index + 1].cpu()
-        adjacency, _, connected = dynamics.graph(position, self.comm_d2, alive)
-        lambda2 = dynamics.fiedler(adjacency, connected, alive).item()
+        adjacency, _, connected = graph.graph(position, self.comm_d2, alive)
+        lambda2 = graph.fiedler(adjacency, connected, alive).item()
 
         centre = (position[0].numpy() + 0.5) * self.mu  # [N, 2] metres
         i, j = np.nonzero(np.triu(adjacency[0].numpy(), 1))

@@ -123,7 +123,7 @@ def test_evaluate_accepts_it(tiny_cfgs):
 
 
 def test_greedy_never_stands_on_an_obstacle():
-    from covrl.envs.dynamics import free_cells
+    from covrl.envs.params import free_cells
 
     env = CoverageEnv(num_envs=2, obstacles="warehouse", seed=0, compile=False)
     policy, free = GreedyBaseline(env), free_cells(env.params, "cpu")

@@ -5,7 +5,8 @@ import logging
 import pytest
 import torch
 
-from covrl.envs import CoverageEnv, compiled, dynamics
+from covrl.envs import CoverageEnv, compiled
+from covrl.envs import step as step_module
 
 SMALL = dict(grid_size=(6, 5), sensing_radius=1.5, comm_range=2.0, n_agents=3)
 
@@ -45,7 +46,7 @@ def test_no_compiler_means_eager_and_one_line(monkeypatch, caplog):
     monkeypatch.setattr(compiled, "missing_backend", lambda device: "no working C++ compiler")
     with caplog.at_level(logging.INFO):
         env = CoverageEnv(num_envs=compiled.AUTO_MIN_ENVS, compile=True, **SMALL)
-    assert env._step_fn is dynamics.step
+    assert env._step_fn is step_module.step
     lines = messages(caplog)
     assert len(lines) == 1 and "eagerly" in lines[0] and "no working C++ compiler" in lines[0]
     env.reset()
@@ -58,7 +59,7 @@ def test_a_failed_compilation_falls_back_to_the_eager_step(monkeypatch, caplog):
             raise RuntimeError("inductor: the compiler crashed\nwith details")
         return fn
 
-    monkeypatch.setattr(dynamics, "compiled_step", broken)
+    monkeypatch.setattr(step_module, "compiled_step", broken)
     env, reference = CoverageEnv(compile=True, seed=3, **SMALL), CoverageEnv(seed=3, **SMALL)
     td, ref = env.reset(), reference.reset()
     action = torch.tensor([[0, 2, 4]])

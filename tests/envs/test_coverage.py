@@ -54,7 +54,7 @@ def test_keys_shapes_and_dtypes():
     info = nxt["agents", "info"]
     assert sorted(info.keys()) == sorted(
         ["awareness_gain", "exploration", "connectivity", "boundary", "collision",
-         "awareness", "overlap"])
+         "awareness"])
     total = sum(info[k] for k in info.keys())
     assert torch.allclose(total, nxt["agents", "reward"])
     for key, dtype in (("lambda2", torch.float32), ("connected", torch.bool),
@@ -79,16 +79,16 @@ CONFIGS = [
     dict(n_agents=3, grid_size=(6, 5), sensing_radius=1.5, comm_range=2.5, reward="awareness",
          h_Z=7.0),  # the awareness level in place of (8a), (8b)
     dict(n_agents=3, grid_size=(7, 6), sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.4, 2.5],
-         comm_range=2.5, reward="refresh", h_Z=3.0,  # the level, paid when it is sensed
+         comm_range=2.5,  # sigma_i, beta_i and alpha_l together
          alpha=[[0.05 + 0.02 * (x + 7 * y) for x in range(7)] for y in range(6)]),
-    dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0, reward="refresh",
+    dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0, reward="awareness",
          obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
     dict(n_agents=2, grid_size=(5, 4), sensing_radius=1.0, comm_range=2.0,
          alpha=[[0.05 + 0.04 * (x + 5 * y) for x in range(5)] for y in range(4)]),  # alpha_l
     dict(n_agents=4, grid_size=(7, 6), sensing_radius=1.5, comm_range=3.0,  # obstacles
          obstacles=[[x == 3 and y != 2 for x in range(7)] for y in range(6)]),
     dict(n_agents=4, grid_size=(8, 7), sensing_radius=[1.0, 2.5, 1.5, 2.0], comm_range=3.0,
-         cell_size=0.5, reward="awareness", h_O=3.0),  # disks' overlap, sigma_i, mu = 0.5 m
+         cell_size=0.5, reward="awareness"),  # sigma_i, mu = 0.5 m
 ]
 
 
@@ -279,11 +279,10 @@ HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
                      obstacles=[[x == 3 and y < 3 for x in range(6)] for y in range(5)])
 
 
-@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="refresh"),
-                                     dict(HETEROGENEOUS, h_O=2.0)],
-                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "refresh", "overlap"])
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="awareness")],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "awareness"])
 def test_compiled_step_gives_the_eager_results(options):
-    """The fast path (torch.compile of dynamics.step) against the eager one: positions exact,
+    """The fast path (torch.compile of step_module.step) against the eager one: positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""
     kwargs = dict(num_envs=3, n_agents=3, seed=0, **{**SMALL, **options})
     eager, compiled = CoverageEnv(**kwargs), CoverageEnv(**kwargs, compile=True)
@@ -302,45 +301,11 @@ def test_compiled_step_gives_the_eager_results(options):
         assert torch.equal(te["n_clusters"], tc["n_clusters"])
 
 
-@pytest.mark.parametrize("start, action, first, second", [
-    # apart, holding: each senses its own cell, zeta 0.01 -> 0.005 + 1; lasting(1.005) is
-    # 1 + 1.005 (one step at 1, then 0.5025 / alpha), minus lasting(0.005) = 0.01; times
-    # N / M = 1/3. Next step 1.005 -> 0.5025 + 1: lasting 1 + 1.5025 minus 1.005
-    ([[0, 0], [2, 1]], [4, 4], (2.005 - 0.01) / 3, (2.5025 - 1.005) / 3),
-    # agent 1 steps west onto agent 0's cell: 0.005 + 2 lasts 2 + 1.0025 steps, paid in halves
-    ([[0, 0], [1, 0]], [4, 3], (3.0025 - 0.01) / 2 / 3, None),
-])
-def test_refresh_pays_what_the_sensing_adds_split_between_sensors(start, action, first,
-                                                                 second):
-    env = CoverageEnv(n_agents=2, grid_size=(3, 2), sensing_radius=0.5, comm_range=3.0,
-                      alpha=0.5, reward="refresh", h_Z=1.0, collision_resolution=False,
-                      seed=0)
-    td = env.reset(TensorDict({("agents", "position"): torch.tensor([start])}, batch_size=[1]))
-    td["agents", "action"] = torch.tensor([action])
-    td = env.step(td)
-    paid = td["next", "agents", "info", "awareness"][0, :, 0]
-    torch.testing.assert_close(paid, torch.full((2,), first), rtol=1e-5, atol=1e-6)
-    assert td["next", "agents", "info", "exploration"].abs().sum() == 0
-    if second is not None:
-        paid = env.step(step_mdp(td))["next", "agents", "info", "awareness"][0, :, 0]
-        torch.testing.assert_close(paid, torch.full((2,), second), rtol=1e-5, atol=1e-6)
-
-
-@settings(max_examples=50, deadline=None)
-@given(zeta=st.floats(1e-6, 1e3), alpha=st.floats(0.01, 0.99))
-def test_lasting_is_the_sum_of_the_capped_decay(zeta, alpha):
-    from covrl.envs.dynamics import lasting
-    closed = lasting(torch.tensor(zeta, dtype=torch.float64), torch.tensor(alpha,
-                                                                            dtype=torch.float64))
-    assert closed.item() == pytest.approx(ReferenceCoverage.lasting(np.float64(zeta), alpha),
-                                          rel=1e-9)
-
-
 def test_the_global_state_is_every_position_then_the_working_agents_freshest_map():
     """``global_state=True``: ``state`` = the normalised positions of all agents, then each
     cell's largest Z over the working agents, checked by hand on a 3 x 2 grid; the default env
     has no such key, and the other keys are unchanged."""
-    from covrl.envs.dynamics import global_state
+    from covrl.envs.observations import global_state
     # two agents on a 3 x 2 grid: positions (0, 0) and (2, 1), normalised by (W-1, H-1)
     z0, z1 = [0.1, 0.9, 0.2, 0.0, 0.5, 0.5], [0.3, 0.1, 0.2, 0.7, 0.0, 0.6]
     observation = torch.tensor([[[0.0, 0.0, *z0], [1.0, 1.0, *z1]]])

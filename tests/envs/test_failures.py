@@ -6,8 +6,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
-from covrl.envs import CoverageEnv
-from covrl.envs import dynamics as dyn
+from covrl.envs import CoverageEnv, graph, physics, rewards
 from covrl.envs.shield import action_mask, rng_links
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
@@ -49,26 +48,26 @@ def test_a_failed_agent_holds_senses_nothing_and_leaves_the_graph():
     assert not torch.equal(nxt["agents", "awareness"][0, 0], before[0])
     # it gets no reward, and agent 0 no longer gains from its disk: (1) alone, by hand
     assert nxt["agents", "reward"][0, 1].item() == 0.0
-    assert all(nxt["agents", "info", k][0, 1].item() == 0.0 for k in dyn.REWARD_TERMS)
+    assert all(nxt["agents", "info", k][0, 1].item() == 0.0 for k in rewards.REWARD_TERMS)
     z0 = before[0]
-    own = dyn.sense(torch.tensor([[[0, 1]]]), 6, 3, (1,))[0, 0]
+    own = physics.sense(torch.tensor([[[0, 1]]]), 6, 3, (1,))[0, 0]
     expected = (0.9 * z0 + own.float()).clamp_min(torch.finfo(torch.float32).tiny)
     torch.testing.assert_close(nxt["agents", "awareness"][0, 0], expected)
 
 
 def test_lambda2_and_clusters_are_over_the_working_agents():
-    adjacency = dyn.comm_graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1)
+    adjacency = graph.comm_graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1)
     working = torch.tensor([[True, True, False]])
-    g = dyn.graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1, working)
+    g = graph.graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1, working)
     assert g.connected.item()  # the far agent has failed: the two others are the team
-    assert dyn.n_clusters(g.reach, working).item() == 1
-    assert dyn.fiedler(g.adjacency, g.connected, working).item() == pytest.approx(2.0)
-    assert dyn.n_clusters(dyn.reachability(adjacency)).item() == 2  # all three count: 2
+    assert graph.n_clusters(g.reach, working).item() == 1
+    assert graph.fiedler(g.adjacency, g.connected, working).item() == pytest.approx(2.0)
+    assert graph.n_clusters(graph.reachability(adjacency)).item() == 2  # all three count: 2
     lone = torch.tensor([[True, False, False]])
-    g = dyn.graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1, lone)
-    assert g.connected.item() and dyn.fiedler(g.adjacency, g.connected, lone).item() == 0.0
+    g = graph.graph(torch.tensor([[[0, 0], [1, 0], [5, 2]]]), 1, lone)
+    assert g.connected.item() and graph.fiedler(g.adjacency, g.connected, lone).item() == 0.0
     none = torch.zeros(1, 3, dtype=torch.bool)
-    assert dyn.n_clusters(dyn.graph(torch.zeros(1, 3, 2, dtype=torch.long), 1, none).reach,
+    assert graph.n_clusters(graph.graph(torch.zeros(1, 3, 2, dtype=torch.long), 1, none).reach,
                           none).item() == 0
 
 

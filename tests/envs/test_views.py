@@ -5,7 +5,6 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from covrl.envs import CoverageEnv
-from covrl.envs import dynamics as dyn
 from covrl.envs.views import coarse_view, local_view
 
 HOLD = 4
@@ -51,40 +50,6 @@ def test_views_do_not_depend_on_n_and_the_env_outputs_them():
         assert td["agents", "local_view"].shape == (2, n, 3, 5, 5)
         assert td["agents", "coarse_view"].shape == (2, n, 3, 3, 3)
         assert td["agents", "coarse_view"][:, :, 1].sum((-1, -2)).eq(1).all()
-
-
-def test_team_reward_pays_only_for_cells_stale_to_the_whole_component():
-    # 4 x 3, sigma = 1 cell, R = 2 cells; agents at (0,0) and (2,0), linked. At k = 1 nothing
-    # was seen before, so both rewards pay each agent for its own sensed cells (3 and 4).
-    kw = dict(n_agents=2, grid_size=(4, 3), sensing_radius=1.0, comm_range=2.0)
-    paper, team = dyn.CoverageParams(**kw), dyn.CoverageParams(**kw, reward="team")
-    start = pos((0, 0), (2, 0))
-    s_paper, s_team = dyn.initial_state(start, paper), dyn.initial_state(start, team)
-    hold = torch.tensor([[HOLD, HOLD]])
-    s_paper, out_p = dyn.step(s_paper, hold, paper)
-    s_team, out_t = dyn.step(s_team, hold, team)
-    assert out_p["exploration"][0].tolist() == out_t["exploration"][0].tolist() == [30.0, 40.0]
-    # Agent 1 steps east (3 apart: unlinked) and sees (3, 1) for the first time.
-    east = torch.tensor([[HOLD, 2]])
-    s_paper, out_p = dyn.step(s_paper, east, paper)
-    s_team, out_t = dyn.step(s_team, east, team)
-    assert not out_t["connected"].item()
-    # (3, 1) is new to everybody: paid under both rewards
-    assert out_p["exploration"][0, 1].item() == out_t["exploration"][0, 1].item() == 10.0
-    # the team gain is the change of the component's max map; for the lone agent 1, its own
-    assert out_t["awareness_gain"][0, 1].item() == pytest.approx(
-        out_p["awareness_gain"][0, 1].item(), rel=1e-5)
-
-
-def test_team_gain_is_the_change_of_the_components_max_map():
-    kw = dict(n_agents=2, grid_size=(4, 3), sensing_radius=1.0, comm_range=2.0, reward="team")
-    p = dyn.CoverageParams(**kw)
-    state = dyn.initial_state(pos((0, 0), (2, 0)), p)
-    new, out = dyn.step(state, torch.tensor([[HOLD, HOLD]]), p)
-    team_before = dyn.normalise(state.awareness).amax(1).sum()
-    team_after = out["z"][0].amax(0).sum()
-    expected = 2.0 * (team_after - team_before).item()  # h_A = 2; connected: one component
-    assert out["awareness_gain"][0].tolist() == pytest.approx([expected, expected], rel=1e-5)
 
 
 def test_last_move_hands_back_each_agents_previous_move_and_holds_after_a_reset():

@@ -24,9 +24,8 @@ h_C: 0.5
 h_D: 20.0
 h_B: 1.0
 h_S: 20.0                 # penalty magnitude; the paper prints -20, see docs/model.md
-h_Z: 100.0                # weight of the awareness term (reward: awareness, refresh)
-h_O: 0.0                  # weight of the overlap of sensing disks (not in the paper; 0: off)
-reward: paper             # paper (eq. 8) | team ((8a), (8b) on the component's knowledge) | awareness (h_Z * mean Z in place of (8a), (8b)) | refresh (that level, paid to the agents whose sensing adds it)
+h_Z: 100.0                # weight of the awareness level (reward: awareness)
+reward: paper             # paper (eq. 8) | awareness (h_Z * the own map's mean Z in place of (8a), (8b))
 shield: false             # output ("agents", "action_mask"): moves that keep the team connected
 view_radius: 0            # output ("agents", "local_view") of (2r+1)^2 cells; 0: off
 coarse_size: 0            # output ("agents", "coarse_view") on size x size blocks; 0: off

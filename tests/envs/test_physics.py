@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from covrl.envs import dynamics as dyn
+from covrl.envs import graph, grid, observations, physics, rewards
+from covrl.envs import step as step_module
+from covrl.envs.params import NEVER, CoverageParams
 
 NORTH, SOUTH, EAST, WEST, HOLD = range(5)
 
@@ -26,7 +28,7 @@ def params(**kw):
     base = dict(n_agents=2, grid_size=(4, 3), sensing_radius=1.0, comm_range=2.0,
                 collision_distance=1.0, max_steps=3)
     base.update(kw)
-    return dyn.CoverageParams(**base)
+    return CoverageParams(**base)
 
 
 def test_params_derive_cell_counts_from_metres():
@@ -36,18 +38,18 @@ def test_params_derive_cell_counts_from_metres():
 
 
 def test_max_sq_cells_is_exact_at_the_disk_edge():
-    assert dyn.max_sq_cells(5.0, 1.0) == 25  # (3, 4) is exactly 5 m away: inside
-    assert dyn.max_sq_cells(1.5, 1.0) == 2
-    assert dyn.max_sq_cells(2.0, 2.0) == 1
-    assert dyn.max_sq_cells(0.0, 1.0) == 0
-    assert dyn.max_sq_cells(0.3, 1.0) == 0
+    assert grid.max_sq_cells(5.0, 1.0) == 25  # (3, 4) is exactly 5 m away: inside
+    assert grid.max_sq_cells(1.5, 1.0) == 2
+    assert grid.max_sq_cells(2.0, 2.0) == 1
+    assert grid.max_sq_cells(0.0, 1.0) == 0
+    assert grid.max_sq_cells(0.3, 1.0) == 0
 
 
 def test_move_follows_eq6_and_walls_stop_the_agent():
     # 4 x 3 grid; eq. (6) order: north (0,+1), south (0,-1), east (+1,0), west (-1,0), hold
     start = pos((1, 1), (1, 1), (1, 1), (1, 1), (1, 1), (0, 0), (3, 2), (0, 0), (3, 2))
     action = torch.tensor([[NORTH, SOUTH, EAST, WEST, HOLD, WEST, NORTH, SOUTH, EAST]])
-    new, oob = dyn.move(start, action, OPEN)
+    new, oob = physics.move(start, action, OPEN)
     assert new[0].tolist() == [[1, 2], [1, 0], [2, 1], [0, 1], [1, 1],
                                [0, 0], [3, 2], [0, 0], [3, 2]]
     assert oob[0].tolist() == [False] * 5 + [True] * 4
@@ -55,98 +57,99 @@ def test_move_follows_eq6_and_walls_stop_the_agent():
 
 def test_collision_flag_uses_the_collision_distance():
     p = pos((0, 0), (1, 0), (3, 2), (2, 1))
-    assert dyn.collision_flags(p, 1)[0].tolist() == [True, True, False, False]
-    assert dyn.collision_flags(p, 2)[0].tolist() == [True, True, True, True]  # diagonals
-    assert dyn.collision_flags(pos((0, 0), (0, 0), (3, 2)), 0)[0].tolist() == [
+    assert physics.collision_flags(p, 1)[0].tolist() == [True, True, False, False]
+    assert physics.collision_flags(p, 2)[0].tolist() == [True, True, True, True]  # diagonals
+    assert physics.collision_flags(pos((0, 0), (0, 0), (3, 2)), 0)[0].tolist() == [
         True, True, False]
 
 
 def test_resolution_is_one_ordered_pass_north_east_else_south_west():
     # agent 1 clashes with 0 and goes NE; agent 2 clashes with 0 too and also goes NE,
     # onto agent 1: one pass, no re-check.
-    out = dyn.resolve_collisions(pos((1, 1), (1, 1), (1, 1)), OPEN)
+    out = physics.resolve_collisions(pos((1, 1), (1, 1), (1, 1)), OPEN)
     assert out[0].tolist() == [[1, 1], [2, 2], [2, 2]]
     # top-right corner: NE leaves D, so SW
-    out = dyn.resolve_collisions(pos((3, 2), (3, 2)), OPEN)
+    out = physics.resolve_collisions(pos((3, 2), (3, 2)), OPEN)
     assert out[0].tolist() == [[3, 2], [2, 1]]
     # top-left corner of a 2x2 grid: NE (1, 2) and SW (-1, 0) both leave D, so it stays
-    out = dyn.resolve_collisions(pos((0, 1), (0, 1)), torch.ones(2, 2, dtype=torch.bool))
+    out = physics.resolve_collisions(pos((0, 1), (0, 1)), torch.ones(2, 2, dtype=torch.bool))
     assert out[0].tolist() == [[0, 1], [0, 1]]
     # the later agent moves, not the earlier one; distinct agents are left alone
-    out = dyn.resolve_collisions(pos((0, 0), (2, 1), (0, 0)), OPEN)
+    out = physics.resolve_collisions(pos((0, 0), (2, 1), (0, 0)), OPEN)
     assert out[0].tolist() == [[0, 0], [2, 1], [1, 1]]
 
 
 def test_graph_fiedler_and_clusters_of_a_path():
     # path 0-1-2 with R = 1 cell: L eigenvalues 0, 1, 3
     p = pos((0, 0), (1, 0), (2, 0))
-    a = dyn.comm_graph(p, 1)
+    a = graph.comm_graph(p, 1)
     assert a[0].int().tolist() == [[0, 1, 0], [1, 0, 1], [0, 1, 0]]
-    reach = dyn.reachability(a)
+    reach = graph.reachability(a)
     assert reach.all()
     connected = reach.flatten(1).all(-1)
-    assert dyn.fiedler(a, connected).item() == pytest.approx(1.0, abs=1e-5)
-    assert dyn.n_clusters(reach).item() == 1
+    assert graph.fiedler(a, connected).item() == pytest.approx(1.0, abs=1e-5)
+    assert graph.n_clusters(reach).item() == 1
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
 def test_fiedler_table_is_eigvalsh_of_every_graph(n):
     """The looked-up lambda_2 equals the solved one (float32 eigvalsh) on every graph on up
     to 5 agents and on 4,096 random graphs on 6; the table's own graph code addresses it."""
-    table = dyn.fiedler_table(n)
+    table = graph.fiedler_table(n)
     pairs = n * (n - 1) // 2
     assert table.shape == (2 ** pairs,)
     codes = torch.arange(2 ** pairs) if n <= 5 else torch.randint(0, 2 ** pairs, (4096,))
-    a = dyn.graph_of_code(codes, n)
+    a = graph.graph_of_code(codes, n)
     assert torch.equal(a, a.transpose(1, 2)) and not a.diagonal(dim1=1, dim2=2).any()
-    assert torch.equal(dyn.graph_code(a), codes)
+    assert torch.equal(graph.graph_code(a), codes)
     assert a.flatten(1).sum(-1).tolist() == [2 * bin(c).count("1") for c in codes.tolist()]
-    connected = dyn.reachability(a).flatten(1).all(-1)
-    looked_up = dyn.fiedler(a, connected, table=table)
-    solved = dyn.fiedler(a, connected)
+    connected = graph.reachability(a).flatten(1).all(-1)
+    looked_up = graph.fiedler(a, connected, table=table)
+    solved = graph.fiedler(a, connected)
     assert torch.allclose(looked_up, solved, atol=2e-5)
     assert torch.equal(looked_up > 0, connected)
     # with failures: solved where an agent has failed, looked up where all work
     alive = torch.rand(len(codes), n, generator=torch.Generator().manual_seed(n)) > 0.2
-    a = a & dyn.pair_alive(alive)
-    connected = (dyn.reachability(a) | ~dyn.pair_alive(alive)).flatten(1).all(-1)
-    mixed = dyn.fiedler(a, connected, alive, table)
-    assert torch.equal(mixed[~alive.all(-1)], dyn.fiedler(a, connected, alive)[~alive.all(-1)])
-    assert torch.equal(mixed[alive.all(-1)], dyn.fiedler(a, connected, table=table)[alive.all(-1)])
+    a = a & graph.pair_alive(alive)
+    connected = (graph.reachability(a) | ~graph.pair_alive(alive)).flatten(1).all(-1)
+    mixed = graph.fiedler(a, connected, alive, table)
+    some, every = ~alive.all(-1), alive.all(-1)
+    assert torch.equal(mixed[some], graph.fiedler(a, connected, alive)[some])
+    assert torch.equal(mixed[every], graph.fiedler(a, connected, table=table)[every])
     assert params(n_agents=n, grid_size=(8, 8)).lambda2_table is table
-    assert params(n_agents=dyn.TABLE_AGENTS + 1, grid_size=(8, 8)).lambda2_table is None
+    assert params(n_agents=graph.TABLE_AGENTS + 1, grid_size=(8, 8)).lambda2_table is None
 
 
 def test_complete_graph_and_disconnected_graph():
-    k3 = dyn.comm_graph(pos((0, 0), (1, 0), (0, 1)), 2)
-    assert dyn.fiedler(k3, torch.tensor([True])).item() == pytest.approx(3.0, abs=1e-5)
-    apart = dyn.comm_graph(pos((0, 0), (1, 0), (3, 2), (3, 1)), 1)
-    reach = dyn.reachability(apart)
+    k3 = graph.comm_graph(pos((0, 0), (1, 0), (0, 1)), 2)
+    assert graph.fiedler(k3, torch.tensor([True])).item() == pytest.approx(3.0, abs=1e-5)
+    apart = graph.comm_graph(pos((0, 0), (1, 0), (3, 2), (3, 1)), 1)
+    reach = graph.reachability(apart)
     connected = reach.flatten(1).all(-1)
     assert not connected.item()
-    assert dyn.fiedler(apart, connected).item() == 0.0
-    assert dyn.n_clusters(reach).item() == 2
+    assert graph.fiedler(apart, connected).item() == 0.0
+    assert graph.n_clusters(reach).item() == 2
 
 
 def test_reachability_needs_the_squarings_on_a_long_path():
     p = pos(*[(x, 0) for x in range(6)])
-    reach = dyn.reachability(dyn.comm_graph(p, 1))
-    assert reach.all() and dyn.n_clusters(reach).item() == 1
+    reach = graph.reachability(graph.comm_graph(p, 1))
+    assert reach.all() and graph.n_clusters(reach).item() == 1
     four = pos((0, 0), (2, 0), (4, 0), (6, 0))  # R = 1: four singletons
-    assert dyn.n_clusters(dyn.reachability(dyn.comm_graph(four, 1))).item() == 4
+    assert graph.n_clusters(graph.reachability(graph.comm_graph(four, 1))).item() == 4
 
 
 def test_sensing_disk_eq2():
-    mask = dyn.sense(pos((0, 0)), 4, 3, sense_d2=1)[0, 0]
+    mask = physics.sense(pos((0, 0)), 4, 3, sense_d2=1)[0, 0]
     assert mask.int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # row y
-    mask = dyn.sense(pos((2, 1)), 4, 3, sense_d2=2)[0, 0]
+    mask = physics.sense(pos((2, 1)), 4, 3, sense_d2=2)[0, 0]
     assert mask.int().tolist() == [[0, 1, 1, 1], [0, 1, 1, 1], [0, 1, 1, 1]]
-    assert dyn.sense(pos((2, 1)), 4, 3, sense_d2=0)[0, 0].sum() == 1
+    assert physics.sense(pos((2, 1)), 4, 3, sense_d2=0)[0, 0].sum() == 1
 
 
 def test_per_agent_sensing_radii_give_each_agent_its_own_disk():
     """sigma_i of (2): agent 0 senses one cell around it, agent 1 only its own cell."""
-    mask = dyn.sense(pos((0, 0), (2, 1)), 4, 3, sense_d2=(1, 0))[0]
+    mask = physics.sense(pos((0, 0), (2, 1)), 4, 3, sense_d2=(1, 0))[0]
     assert mask[0].int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]
     assert mask[1].int().tolist() == [[0, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]]
     p = params(n_agents=2, cell_size=1.0, sensing_radius=[1.0, 2.5], beta=[1.0, 0.5])
@@ -168,25 +171,27 @@ def test_per_agent_values_are_checked(name, value, match):
 def test_awareness_eq1_without_and_with_a_neighbour():
     zeta = torch.full((1, 2, 3, 4), 0.01)
     zeta[0, 1, 2, 3] = 0.5  # only agent 1 knows this cell well
-    sensed = dyn.sense(pos((0, 0), (1, 0)), 4, 3, sense_d2=0)  # each senses its own cell
+    sensed = physics.sense(pos((0, 0), (1, 0)), 4, 3, sense_d2=0)  # each senses its own cell
     alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    gain = dyn.sensing_gain(sensed, alone, (1.0, 1.0))
-    new = dyn.update_awareness(zeta, gain, alone, alpha=0.1)
+    gain = physics.sensing_gain(sensed, alone, (1.0, 1.0))
+    new = physics.update_awareness(zeta, gain, alone, alpha=0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.9 * 0.01 + 1)
     assert new[0, 0, 0, 1].item() == pytest.approx(0.009)  # agent 1's cell, unshared
     assert new[0, 0, 2, 3].item() == pytest.approx(0.009)
     assert new[0, 1, 2, 3].item() == pytest.approx(0.45)
     linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    gain = dyn.sensing_gain(sensed, linked, (1.0, 1.0))
-    new = dyn.update_awareness(zeta, gain, linked, alpha=0.1)
+    gain = physics.sensing_gain(sensed, linked, (1.0, 1.0))
+    new = physics.update_awareness(zeta, gain, linked, alpha=0.1)
     for i in range(2):  # both maps: both sensed cells, and the max over the pair
         assert new[0, i, 0, 0].item() == pytest.approx(1.009)
         assert new[0, i, 0, 1].item() == pytest.approx(1.009)
         assert new[0, i, 2, 3].item() == pytest.approx(0.45)
-    both = dyn.sense(pos((0, 0), (0, 0)), 4, 3, sense_d2=0)
-    new = dyn.update_awareness(zeta, dyn.sensing_gain(both, linked, (2.0, 2.0)), linked, 0.1)
+    both = physics.sense(pos((0, 0), (0, 0)), 4, 3, sense_d2=0)
+    gain = physics.sensing_gain(both, linked, (2.0, 2.0))
+    new = physics.update_awareness(zeta, gain, linked, 0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.009 + 2 * 2.0)  # sum over N_i
-    new = dyn.update_awareness(zeta, dyn.sensing_gain(both, linked, (2.0, 0.5)), linked, 0.1)
+    gain = physics.sensing_gain(both, linked, (2.0, 0.5))
+    new = physics.update_awareness(zeta, gain, linked, 0.1)
     assert new[0, 1, 0, 0].item() == pytest.approx(0.009 + 2.0 + 0.5)  # each its own beta_j
 
 
@@ -195,7 +200,7 @@ def test_a_decay_per_cell_eq1():
     zeta = torch.full((1, 1, 3, 4), 0.5)
     alpha = [[0.1, 0.5, 0.1, 0.1], [0.1, 0.1, 0.1, 0.1], [0.1, 0.1, 0.1, 0.9]]
     me = torch.ones(1, 1, 1, dtype=torch.bool)
-    new = dyn.update_awareness(zeta, torch.zeros_like(zeta), me, alpha)
+    new = physics.update_awareness(zeta, torch.zeros_like(zeta), me, alpha)
     assert new[0, 0, 0, 1].item() == pytest.approx(0.25)
     assert new[0, 0, 2, 3].item() == pytest.approx(0.05)
     assert new[0, 0, 1, 1].item() == pytest.approx(0.45)
@@ -219,7 +224,7 @@ def test_awareness_is_floored_above_zero():
     zeta = torch.full((1, 1, 2, 2), 1e-37)
     none = torch.zeros(1, 1, 2, 2)
     me = torch.ones(1, 1, 1, dtype=torch.bool)
-    new = dyn.update_awareness(zeta, none, me, alpha=0.999)
+    new = physics.update_awareness(zeta, none, me, alpha=0.999)
     assert (new > 0).all() and new.min().item() == torch.finfo(torch.float32).tiny
 
 
@@ -230,61 +235,61 @@ def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
     zeta, none = torch.full((1, 1, 2, 2), 0.01), torch.zeros(1, 1, 2, 2)
     me = torch.ones(1, 1, 1, dtype=torch.bool)
     for _ in range(1000):
-        zeta = dyn.update_awareness(zeta, none, me, alpha=0.1)
+        zeta = physics.update_awareness(zeta, none, me, alpha=0.1)
         assert zeta.min().item() >= tiny
     assert torch.all(zeta == tiny)  # 0.01 * 0.9^1000 is far below the floor
     count = torch.tensor([[[[1.0, 0.0], [2.0, 0.0]]]])
-    sensed = dyn.update_awareness(zeta, count, me, alpha=0.1)
+    sensed = physics.update_awareness(zeta, count, me, alpha=0.1)
     assert sensed.flatten().tolist() == [1.0, tiny, 2.0, tiny]
 
 
 def test_last_visit_eq4_and_exploration_flags():
-    never = torch.full((1, 2, 3, 4), float(dyn.NEVER))
+    never = torch.full((1, 2, 3, 4), float(NEVER))
     never[0, 1, 2, 3] = 7  # agent 1 saw the far corner at k = 7
-    sensed = dyn.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
+    sensed = physics.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
     step = torch.tensor([9])
     linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    new = dyn.update_last_visit(never, dyn.sensing_gain(sensed, linked, (1.0, 1.0)), linked,
+    new = physics.update_last_visit(never, physics.sensing_gain(sensed, linked, (1.0, 1.0)), linked,
                                 step)
     assert new[0, 0, 0, 0] == 9 and new[0, 0, 0, 3] == 9  # a neighbour's visit counts
     assert new[0, 0, 2, 3] == 7  # record shared over the link
-    assert new[0, 0, 1, 1] == dyn.NEVER
+    assert new[0, 0, 1, 1] == NEVER
     alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    new = dyn.update_last_visit(never, dyn.sensing_gain(sensed, alone, (1.0, 1.0)), alone,
+    new = physics.update_last_visit(never, physics.sensing_gain(sensed, alone, (1.0, 1.0)), alone,
                                 step)
-    assert new[0, 0, 0, 3] == dyn.NEVER and new[0, 0, 2, 3] == dyn.NEVER
+    assert new[0, 0, 0, 3] == NEVER and new[0, 0, 2, 3] == NEVER
     # e: own sensing of a cell whose record is <= k - h_T
-    last = torch.full((1, 1, 3, 4), float(dyn.NEVER))
+    last = torch.full((1, 1, 3, 4), float(NEVER))
     last[0, 0, 0, 0] = 5
-    mask = dyn.sense(pos((0, 0)), 4, 3, sense_d2=1)
-    e = dyn.exploration_flags(mask, last, torch.tensor([8]), h_T=3)
+    mask = physics.sense(pos((0, 0)), 4, 3, sense_d2=1)
+    e = physics.exploration_flags(mask, last, torch.tensor([8]), h_T=3)
     assert e[0, 0].int().tolist() == [[1, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # 5 <= 8-3
-    e = dyn.exploration_flags(mask, last, torch.tensor([7]), h_T=3)
+    e = physics.exploration_flags(mask, last, torch.tensor([7]), h_T=3)
     assert e[0, 0].int().tolist() == [[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]]  # 5 > 4
 
 
 def test_normalise_eq7_including_large_zeta():
     zeta = torch.tensor([0.01, 1.0, 2.0, 40.0, 1e6])
-    z = dyn.normalise(zeta)
+    z = physics.normalise(zeta)
     expected = [0.01 / (1 + 0.01**10) ** 0.1, 2 ** -0.1, 2 / (1 + 2**10) ** 0.1,
                 40 / (1 + 40.0**10) ** 0.1, 1.0]
     assert z.tolist() == pytest.approx(expected, rel=1e-6)
     assert torch.isfinite(z).all() and (z <= 1).all()
-    assert (dyn.normalise(torch.tensor([1e-30]))).item() == pytest.approx(1e-30)
+    assert (physics.normalise(torch.tensor([1e-30]))).item() == pytest.approx(1e-30)
 
 
 def run_one_step(start, action, **kw):
     p = params(n_agents=start.shape[1], **kw)
-    state = dyn.initial_state(start, p)
-    return p, state, *dyn.step(state, action, p)
+    state = physics.initial_state(start, p)
+    return p, state, *step_module.step(state, action, p)
 
 
 def test_reward_terms_of_one_step_eq8():
     # 4 x 3, sigma = 1 cell, R = 2 cells. Agent 0 (0,0) holds; agent 1 (3,2) tries north.
     p, s0, s1, out = run_one_step(pos((0, 0), (3, 2)), torch.tensor([[HOLD, NORTH]]))
-    z0 = dyn.normalise(torch.tensor(0.01)).item()
-    z_sensed = dyn.normalise(torch.tensor(0.9 * 0.01 + 1)).item()
-    z_decay = dyn.normalise(torch.tensor(0.009)).item()
+    z0 = physics.normalise(torch.tensor(0.01)).item()
+    z_sensed = physics.normalise(torch.tensor(0.9 * 0.01 + 1)).item()
+    z_decay = physics.normalise(torch.tensor(0.009)).item()
     # 3 cells sensed by each agent, the other 9 decay; not neighbours (d2 = 13 > 4)
     gain = 2 * (3 * z_sensed + 9 * z_decay - 12 * z0)
     assert out["awareness_gain"][0].tolist() == pytest.approx([gain, gain], rel=1e-5)
@@ -308,44 +313,26 @@ def test_connected_collision_step_eq8c_8e():
     assert torch.equal(s1.awareness[0, 0], s1.awareness[0, 1])
 
 
-def test_overlap_term_grows_as_the_disks_overlap():
-    # sigma = 1.5 cells (cell 1 m), h_O = 4: agents 0 and 1 one cell apart overlap by
-    # 1 - 1/3, agents 1 and 2 sqrt(8) apart by 1 - sqrt(8)/3, agents 0 and 2 (sqrt(13) > 3)
-    # not at all
-    p = params(n_agents=3, sensing_radius=1.5, h_O=4.0, collision_resolution=False)
-    state = dyn.initial_state(pos((0, 0), (1, 0), (3, 2)), p)
-    _, out = dyn.step(state, torch.tensor([[HOLD, HOLD, HOLD]]), p)
-    a, b = 1 - 1 / 3, 1 - 8 ** 0.5 / 3
-    assert out["overlap"][0].tolist() == pytest.approx([-4 * a, -4 * (a + b), -4 * b])
-    assert out["reward"][0].tolist() == pytest.approx(
-        sum(out[k] for k in dyn.REWARD_TERMS)[0].tolist())
-    # one failed agent counts for nobody; h_O = 0 (the paper) pays nothing
-    assert dyn.disk_overlap(pos((0, 0), (1, 0), (3, 2)), p,
-                            torch.tensor([[True, False, True]]))[0].tolist() == [0.0, 0.0, 0.0]
-    _, paper = dyn.step(state, torch.tensor([[HOLD, HOLD, HOLD]]), params(n_agents=3))
-    assert paper["overlap"].eq(0).all()
-
-
 def test_exploration_needs_staleness_h_T():
     p = params(n_agents=1, h_T=2)
-    state = dyn.initial_state(pos((0, 0)), p)
+    state = physics.initial_state(pos((0, 0)), p)
     rewards = []
     for _ in range(4):
-        state, out = dyn.step(state, torch.tensor([[HOLD]]), p)
+        state, out = step_module.step(state, torch.tensor([[HOLD]]), p)
         rewards.append(out["exploration"].item())
     # k=1: 3 new cells; k=2: seen at 1 > 2-2; k=3: 2 <= 3-2? no (record is 2); never again
     assert rewards == [30.0, 0.0, 0.0, 0.0]
     # k=5: from (1, 0) it senses (2, 0) and (1, 1) for the first time
-    state, out = dyn.step(state, torch.tensor([[EAST]]), p)
+    state, out = step_module.step(state, torch.tensor([[EAST]]), p)
     assert out["exploration"].item() == 20.0
 
 
 def test_truncation_at_max_steps():
     p = params(n_agents=1, max_steps=3)
-    state = dyn.initial_state(pos((1, 1)), p)
+    state = physics.initial_state(pos((1, 1)), p)
     flags = []
     for _ in range(3):
-        state, out = dyn.step(state, torch.tensor([[HOLD]]), p)
+        state, out = step_module.step(state, torch.tensor([[HOLD]]), p)
         flags.append(out["truncated"].item())
     assert flags == [False, False, True]
 
@@ -355,28 +342,28 @@ def test_observation_is_own_position_then_own_z():
     obs = out["observation"]
     assert obs.shape == (1, 2, 2 + 12)
     assert obs[0, 0, :2].tolist() == [1.0, 0.0] and obs[0, 1, :2].tolist() == [0.0, 1.0]
-    assert torch.equal(obs[0, :, 2:], dyn.normalise(s1.awareness).flatten(2)[0])
-    assert torch.equal(out["z"], dyn.normalise(s1.awareness))  # the same Z, unsliced
+    assert torch.equal(obs[0, :, 2:], physics.normalise(s1.awareness).flatten(2)[0])
+    assert torch.equal(out["z"], physics.normalise(s1.awareness))  # the same Z, unsliced
     torch.testing.assert_close(out["mean_z"], out["z"].flatten(2).mean(-1))
     assert torch.equal(out["z_sum"], out["z"].flatten(2).sum(-1))
 
 
 def test_reset_outputs_match_a_step_that_changes_nothing_of_the_graph():
     p = params(n_agents=2)
-    state = dyn.initial_state(pos((0, 0), (1, 0)), p)
-    out = dyn.reset_outputs(state, p)
+    state = physics.initial_state(pos((0, 0), (1, 0)), p)
+    out = observations.reset_outputs(state, p)
     assert out["connected"].item() and out["n_clusters"].item() == 1
     assert out["lambda2"].item() == pytest.approx(2.0) and out["collided"].all()
     assert not out["truncated"].any() and out["z"].shape == (1, 2, 3, 4)
-    assert all(out[k].eq(0).all() for k in dyn.REWARD_TERMS)
+    assert all(out[k].eq(0).all() for k in rewards.REWARD_TERMS)
 
 
 def test_record_age_counts_steps_since_the_record_and_the_episode_if_never():
     p = params(n_agents=1)
-    state = dyn.initial_state(pos((0, 0)), p)
+    state = physics.initial_state(pos((0, 0)), p)
     for action in (HOLD, EAST, EAST):
-        state, _ = dyn.step(state, torch.tensor([[action]]), p)
-    age = dyn.record_age(state)[0, 0]  # [y, x] at k = 3, after (0,0), (1,0), (2,0)
+        state, _ = step_module.step(state, torch.tensor([[action]]), p)
+    age = physics.record_age(state)[0, 0]  # [y, x] at k = 3, after (0,0), (1,0), (2,0)
     assert age[0, 0].item() == 1  # sensed last at k = 2, from (1, 0)
     assert age[1, 0].item() == 2  # (0, 1): sensed only at k = 1
     assert age[0, 3].item() == 0 and age[2, 3].item() == 3  # sensed now; never seen: k
@@ -385,13 +372,13 @@ def test_record_age_counts_steps_since_the_record_and_the_episode_if_never():
 def test_initial_positions_connected_and_distinct():
     p = params(n_agents=6, grid_size=(10, 10), comm_range=1.5)
     g = torch.Generator().manual_seed(3)
-    start = dyn.initial_positions(64, p, g, "cpu")
-    g_start = dyn.graph(start, p.comm_d2)
+    start = physics.initial_positions(64, p, g, "cpu")
+    g_start = graph.graph(start, p.comm_d2)
     assert g_start.reach.all() and g_start.connected.all()
-    assert (dyn.pairwise_sq_dist(start) + torch.eye(6, dtype=torch.long) > 0).all()
-    uni = dyn.initial_positions(64, dataclasses.replace(p, init="uniform"), g, "cpu")
-    assert (dyn.pairwise_sq_dist(uni) + torch.eye(6, dtype=torch.long) > 0).all()
-    assert not dyn.graph(uni, p.comm_d2).connected.all()
+    assert (grid.pairwise_sq_dist(start) + torch.eye(6, dtype=torch.long) > 0).all()
+    uni = physics.initial_positions(64, dataclasses.replace(p, init="uniform"), g, "cpu")
+    assert (grid.pairwise_sq_dist(uni) + torch.eye(6, dtype=torch.long) > 0).all()
+    assert not graph.graph(uni, p.comm_d2).connected.all()
     assert math.prod(uni.shape) == 64 * 6 * 2
 
 
@@ -402,27 +389,27 @@ def test_a_move_into_an_obstacle_is_refused_and_flagged_like_leaving_d():
     free = ~torch.tensor(WALL)  # column x = 2 blocked in rows y = 0, 1
     start = pos((1, 0), (1, 2), (3, 1))
     action = torch.tensor([[2, 2, 3]])  # east, east, west
-    new, flagged = dyn.move(start, action, free)
+    new, flagged = physics.move(start, action, free)
     assert new.tolist() == [[[1, 0], [2, 2], [3, 1]]]  # (2, 2) is free; (2, 0), (2, 1) not
     assert flagged.tolist() == [[True, False, True]]
 
 
 def test_collision_resolution_does_not_step_onto_an_obstacle():
     free = ~torch.tensor(WALL)
-    out = dyn.resolve_collisions(pos((1, 0), (1, 0)), free)  # north-east (2, 1) is blocked
+    out = physics.resolve_collisions(pos((1, 0), (1, 0)), free)  # north-east (2, 1) is blocked
     assert out[0, 1].tolist() == [1, 0]  # and south-west leaves D: it stays
-    out = dyn.resolve_collisions(pos((2, 2), (2, 2)), free)  # NE (3, 3) outside, SW (1, 1)
+    out = physics.resolve_collisions(pos((2, 2), (2, 2)), free)  # NE (3, 3) outside, SW (1, 1)
     assert out[0, 1].tolist() == [1, 1]
 
 
 def test_obstacle_maps_load_check_and_keep_agents_off_them(tmp_path):
     p = params(n_agents=3, obstacles=WALL, comm_range=5.0)
     assert p.n_free == 10 and p.obstacles[0][2] and hash(p)
-    position = dyn.initial_positions(500, p, torch.Generator().manual_seed(0), "cpu")
+    position = physics.initial_positions(500, p, torch.Generator().manual_seed(0), "cpu")
     assert not torch.tensor(WALL)[position[..., 1], position[..., 0]].any()
     np.save(tmp_path / "wall.npy", np.array(WALL))
     assert params(obstacles=str(tmp_path / "wall.npy")).obstacles == p.obstacles
-    assert dyn.CoverageParams(obstacles="rooms").n_free == 30 * 30 - 47  # a shipped map
+    assert CoverageParams(obstacles="rooms").n_free == 30 * 30 - 47  # a shipped map
     with pytest.raises(ValueError, match=r"obstacles=.*shape \[H, W\] = \[3, 4\]"):
         params(obstacles=[[False] * 4] * 2)
     with pytest.raises(ValueError, match=r"obstacles=.*at least n_agents=2 cells free"):
@@ -433,8 +420,8 @@ def test_obstacle_maps_load_check_and_keep_agents_off_them(tmp_path):
 
 def test_obstacle_cells_count_in_no_coverage_metric():
     p = params(n_agents=1, obstacles=WALL)
-    state = dyn.initial_state(pos((0, 0)), p)
-    out = dyn.outputs(state, dyn.graph(state.position, p.comm_d2), p)
+    state = physics.initial_state(pos((0, 0)), p)
+    out = observations.outputs(state, graph.graph(state.position, p.comm_d2), p)
     z = out["z"][0, 0]
     free = ~torch.tensor(WALL)
     torch.testing.assert_close(out["mean_z"][0, 0], z[free].mean())
@@ -448,6 +435,6 @@ def test_an_obstacle_map_reads_from_a_png(tmp_path):
     image[0, 1] = 0
     image[2, 3] = 10
     iio.imwrite(tmp_path / "map.png", image)
-    blocked = dyn.CoverageParams(n_agents=2, grid_size=(4, 3), comm_range=2.0,
+    blocked = CoverageParams(n_agents=2, grid_size=(4, 3), comm_range=2.0,
                                  obstacles=str(tmp_path / "map.png")).obstacles
     assert [(x, y) for y in range(3) for x in range(4) if blocked[y][x]] == [(3, 0), (1, 2)]

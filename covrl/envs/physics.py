@@ -1,0 +1,279 @@
+"""Algorithm 1's physics as pure tensor functions: the state, failures, moves (5)-(6),
+collisions, sensing (2), awareness (1) and its normalisation (7), the last-visit record (4)."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from covrl.envs.graph import comm_graph
+from covrl.envs.grid import MOVES
+from covrl.envs.params import NEVER, CoverageParams, free_cells
+
+
+class CoverageState(NamedTuple):
+    """The whole simulator state; nothing else is carried between steps.
+
+    position: [B, N, 2] int64 ``(x, y)``; awareness: [B, N, H, W] float32, the raw zeta;
+    last_visit: [B, N, H, W] float32, the record tau-bar of (4), a whole step index (exact
+    below :data:`EXACT_STEPS`); z_sum: [B, N] float32, sum of
+    Z over cells (what r_A of (8a) differences); step: [B] int64, the time index k;
+    failure_step: [B, N] int64, the step at which each agent fails (-1: never; see
+    :func:`alive`), or None where no agent can fail: the step then does none of the work
+    failures need (the paper's step, as fast as before).
+    """
+
+    position: torch.Tensor
+    awareness: torch.Tensor
+    last_visit: torch.Tensor
+    z_sum: torch.Tensor
+    step: torch.Tensor
+    failure_step: torch.Tensor | None
+
+
+NEVER_FAILS = -1
+
+
+def alive(failure_step: torch.Tensor | None, step: torch.Tensor) -> torch.Tensor | None:
+    """Which agents work at time index ``k`` (``step [B]``): ``[B, N]`` bool (None: all, no
+    failure scheduled). An agent with ``failure_step = s >= 0`` makes steps 1 .. s-1 and
+    fails at step s: from then on it holds, senses nothing, has no links and its maps stay
+    as they were (docs/model.md)."""
+    if failure_step is None:
+        return None
+    return (failure_step < 0) | (step.unsqueeze(-1) < failure_step)
+
+
+def failure_steps(b: int, p: CoverageParams, generator: torch.Generator,
+                  device) -> torch.Tensor | None:
+    """Failure steps ``[B, N]`` for ``failure_prob``: a failure with probability p at each
+    step, independently, is a geometric first failure step ``T >= 1``, drawn here once per
+    episode so that the step stays a pure function (None where p = 0: no failures)."""
+    if p.failure_prob == 0:
+        return None
+    if p.failure_prob == 1:
+        return torch.ones((b, p.n_agents), dtype=torch.long, device=device)
+    u = torch.rand(b, p.n_agents, generator=generator, device=device, dtype=torch.float64)
+    first = torch.floor(torch.log1p(-u) / math.log1p(-p.failure_prob)) + 1
+    return first.clamp_max(2**62).long()
+
+
+def move(position: torch.Tensor, action: torch.Tensor, free: torch.Tensor):
+    """Eqs. (5)-(6): ``[B, N, 2]``, ``[B, N]`` -> new position, out-of-bounds flag ``[B, N]``.
+
+    A move that would leave D, or enter a cell blocked by an obstacle (``free [H, W]``
+    False), is not made; the agent stays and is flagged for (8d).
+    """
+    target = position + torch.tensor(MOVES, device=position.device)[action]
+    height, width = free.shape
+    size = torch.tensor((width, height), device=position.device)
+    inside = ((target >= 0) & (target < size)).all(-1)
+    x, y = target[..., 0].clamp(0, width - 1), target[..., 1].clamp(0, height - 1)
+    allowed = inside & free[y, x]
+    return torch.where(allowed.unsqueeze(-1), target, position), ~allowed
+
+
+def collision_flags(position: torch.Tensor, collision_d2: int,
+                    alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Flag of (8e): agent i is within the collision distance of some j != i. ``[B, N]``.
+    A failed agent (``alive [B, N]`` False) has left the mission: it collides with nobody.
+    The pairs are those of :func:`comm_graph` at the collision distance."""
+    return comm_graph(position, collision_d2, alive).any(-1)
+
+
+def resolve_collisions(position: torch.Tensor, free: torch.Tensor,
+                       alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Section III-B-1: one ordered pass; an agent on the cell of an earlier (already
+    resolved) agent moves north-east if that is a free cell of D, else south-west, else
+    stays. ``free [H, W]``: cells without obstacles; failed agents (``alive [B, N]`` False)
+    take no part."""
+    height, width = free.shape
+    resolved = [position[:, 0]]
+    for i in range(1, position.shape[1]):
+        here = position[:, i]
+        same = (torch.stack(resolved, 1) == here.unsqueeze(1)).all(-1)  # [B, i]
+        if alive is not None:
+            same &= alive[:, :i] & alive[:, i:i + 1]
+        clash = same.any(-1, keepdim=True)
+        ne, sw = here + 1, here - 1
+        ne_in = (ne[:, 0] < width) & (ne[:, 1] < height)
+        ne_ok = ne_in & free[ne[:, 1].clamp_max(height - 1), ne[:, 0].clamp_max(width - 1)]
+        sw_in = (sw >= 0).all(-1)
+        sw_ok = sw_in & free[sw[:, 1].clamp_min(0), sw[:, 0].clamp_min(0)]
+        resolved.append(torch.where(clash & ne_ok.unsqueeze(-1), ne,
+                                    torch.where(clash & sw_ok.unsqueeze(-1), sw, here)))
+    return torch.stack(resolved, 1)
+
+
+def sense(position: torch.Tensor, width: int, height: int, sense_d2,
+          alive: torch.Tensor | None = None) -> torch.Tensor:
+    """Sensing disks of (2) as a mask ``[B, N, H, W]``; s_il = beta_i where True.
+    ``sense_d2``: each agent's squared radius in cells, ``N`` ints; a failed agent
+    (``alive [B, N]`` False) senses nothing.
+
+    Works on flat cells with float coordinates: a fused kernel then runs one vector loop
+    over all ``M`` cells instead of a masked tail on every row. Exact for ``M < 2**22``,
+    where ``floor((l + 1/2) / W)`` cannot round across an integer.
+    """
+    cell = torch.arange(width * height, device=position.device, dtype=torch.float32)
+    y = ((cell + 0.5) * (1.0 / width)).floor()
+    x = cell - y * width
+    pos = position.float()
+    dx = x - pos[..., 0, None]  # [B, N, M]
+    dy = y - pos[..., 1, None]
+    radius2 = torch.tensor(sense_d2, device=position.device, dtype=torch.float32)
+    disk = dx * dx + dy * dy <= radius2.view(-1, 1)
+    if alive is not None:
+        disk = disk & alive.unsqueeze(-1)
+    return disk.unflatten(-1, (height, width))
+
+
+def _links(neighbourhood: torch.Tensor, extra: int):
+    """``(offset, linked)`` for each cyclic agent offset: ``linked[b, i]`` says whether agent
+    ``(i + offset) % N`` is in N_i, shaped ``[B, N, 1, ...]`` (``extra`` ones) to broadcast.
+
+    Walking the offsets pairs every agent with one other at once, so the neighbourhood ops
+    below are ``[B, N, ...]`` ops and no ``[B, N, N, ...]`` intermediate exists; ``roll``
+    is pure index arithmetic, which ``torch.compile`` fuses into one loop over the cells.
+    """
+    n = neighbourhood.shape[-1]
+    for offset in range(1, n):
+        linked = neighbourhood.roll(-offset, -1).diagonal(dim1=-2, dim2=-1)
+        yield offset, linked.reshape(*linked.shape, *(1,) * extra)
+
+
+def neighbourhood_max(values: torch.Tensor, neighbourhood: torch.Tensor) -> torch.Tensor:
+    """``max_{j in N_i} values_j`` for ``values [B, N, ...]`` and a neighbourhood that holds
+    the diagonal ``[B, N, N]``."""
+    out = values
+    for offset, linked in _links(neighbourhood, values.dim() - 2):
+        out = torch.where(linked, torch.maximum(out, values.roll(-offset, 1)), out)
+    return out
+
+
+def _strength(betas, device) -> torch.Tensor:
+    """``beta_i`` of (2) shaped ``[N, 1, 1]`` to broadcast over ``[B, N, H, W]`` maps."""
+    return torch.tensor(betas, device=device, dtype=torch.float32).view(-1, 1, 1)
+
+
+def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> torch.Tensor:
+    """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l,
+    ``[B, N, H, W]``; ``betas``: one strength per agent, ``N`` floats."""
+    strength = _strength(betas, sensed.device)
+    gain = torch.where(sensed, strength, 0.0)
+    for offset, linked in _links(neighbourhood, sensed.dim() - 2):
+        gain = gain + torch.where(linked & sensed.roll(-offset, 1), strength.roll(-offset, 0),
+                                  0.0)
+    return gain
+
+
+def update_awareness(awareness, gain, neighbourhood, alpha):
+    """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j`` (``gain``, from
+    :func:`sensing_gain`); ``alpha`` a number or a tensor that broadcasts to the maps (one
+    per cell ``[H, W]``; 0 for a failed agent, whose map then stays as it is).
+
+    Floored at float32's smallest normal number so that ``zeta > 0`` of (3) survives
+    underflow over long episodes; the decay's input is floored too, so that no product is a
+    subnormal number (a microcode assist per value on x86, which would slow every step of an
+    episode longer than ~800 steps several times over).
+    """
+    tiny = torch.finfo(awareness.dtype).tiny
+    keep = 1.0 - torch.as_tensor(alpha, dtype=awareness.dtype, device=awareness.device)
+    latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / keep)
+    return (keep * latest + gain).clamp_min(tiny)
+
+
+def update_last_visit(last_visit, gain, neighbourhood, step):
+    """Eq. (4): ``k`` where some j in N_i senses the cell now (``gain > 0``: every beta_j is
+    positive), else the neighbourhood's latest record. ``step``: [B], the new time index k."""
+    now = step.to(last_visit.dtype).view(-1, 1, 1, 1)
+    return torch.where(gain > 0, now, neighbourhood_max(last_visit, neighbourhood))
+
+
+def _tenth_root_coefficients(degree: int = 7) -> tuple[float, ...]:
+    """Monomial coefficients, lowest first, of the Chebyshev interpolant of
+    ``(1 + t)^(-1/10)`` on ``0 <= t <= 1``; degree 7 is within 1e-7 relative, below float32's
+    epsilon, and a polynomial fuses into a few multiply-adds where ``pow`` is a costly call."""
+    fit = np.polynomial.Chebyshev.interpolate(lambda t: (1.0 + t) ** -0.1, degree, domain=(0, 1))
+    return tuple(float(c) for c in fit.convert(kind=np.polynomial.Polynomial).coef)
+
+
+TENTH_ROOT = _tenth_root_coefficients()
+
+
+def normalise(awareness: torch.Tensor) -> torch.Tensor:
+    """Eq. (7): ``Z = zeta / (1 + zeta^10)^(1/10)``, overflow-free for any zeta > 0.
+
+    Above 1 it equals ``(1 + zeta^-10)^(-1/10)``, so ``Z = min(zeta, 1) (1 + t)^(-1/10)``
+    with ``t = min(zeta, 1/zeta)^10`` in [0, 1] on both sides: nothing overflows, and
+    :data:`TENTH_ROOT` approximates the root there.
+    """
+    # Below r = 0.2 the root rounds to 1 anyway; the floor keeps t a normal float, since
+    # subnormal arithmetic is ~30x slower on x86 and long episodes decay zeta that far.
+    r2 = torch.minimum(awareness, awareness.reciprocal()).clamp_min(1e-3).square()
+    t = r2.square().square() * r2
+    root = TENTH_ROOT[-1]
+    for c in reversed(TENTH_ROOT[:-1]):
+        root = root * t + c
+    return awareness.clamp_max(1.0) * root
+
+
+def exploration_flags(sensed, last_visit_before, step, h_T: int):
+    """e_il of (8b): agent i senses a cell whose record (before this step) is <= k - h_T."""
+    stale = last_visit_before <= (step - h_T).to(last_visit_before.dtype).view(-1, 1, 1, 1)
+    return sensed & stale
+
+
+def initial_positions(b: int, p: CoverageParams, generator: torch.Generator,
+                      device) -> torch.Tensor:
+    """Distinct random cells ``[B, N, 2]``; with ``init="connected"`` each agent is drawn
+    among the free cells within R of an agent already placed, so the graph is connected
+    (``p.init`` chooses)."""
+    m = p.width * p.height
+    cells = torch.arange(m, device=device)
+    cell_x, cell_y = cells % p.width, cells // p.width
+    free = free_cells(p, device).flatten().expand(b, m).clone()  # nobody starts on an obstacle
+    near = torch.ones(b, m, dtype=torch.bool, device=device)
+    chosen = []
+    for i in range(p.n_agents):
+        allowed = free & near if p.init == "connected" else free
+        score = torch.rand(b, m, generator=generator, device=device)
+        cell = score.masked_fill(~allowed, -1.0).argmax(-1)
+        chosen.append(cell)
+        free[torch.arange(b, device=device), cell] = False
+        if p.init == "connected":
+            dx = cell_x - (cell % p.width).unsqueeze(-1)
+            dy = cell_y - (cell // p.width).unsqueeze(-1)
+            reach_i = dx * dx + dy * dy <= p.comm_d2
+            near = reach_i if i == 0 else near | reach_i
+    cell = torch.stack(chosen, 1)
+    return torch.stack((cell % p.width, cell // p.width), -1)
+
+
+def initial_state(position: torch.Tensor, p: CoverageParams,
+                  failure_step: torch.Tensor | None = None) -> CoverageState:
+    """The state at k = 0 for given positions ``[B, N, 2]`` and failure steps ``[B, N]``
+    (None: no agent fails)."""
+    b = position.shape[0]
+    shape = (b, p.n_agents, p.height, p.width)
+    awareness = torch.full(shape, p.zeta0, device=position.device)
+    z_sum = (normalise(awareness) * free_cells(p, position.device)).flatten(2).sum(-1)
+    return CoverageState(
+        position=position,
+        awareness=awareness,
+        last_visit=torch.full(shape, float(NEVER), device=position.device),
+        z_sum=z_sum,
+        step=torch.zeros(b, dtype=torch.long, device=position.device),
+        failure_step=failure_step,
+    )
+
+
+def record_age(state: CoverageState) -> torch.Tensor:
+    """Steps since each agent's last-visit record (4) of each cell, ``[B, N, H, W]`` int64;
+    a cell never seen counts as ``step``, the whole episode (no record is set at k = 0)."""
+    k = state.step.view(-1, 1, 1, 1)
+    return (k - state.last_visit.long()).clamp_max(k)
+
