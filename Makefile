@@ -28,8 +28,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/train_speed.py
 
-# Table I: the 72 baseline evaluations, then 144 trainings (2 recipes x 2 algorithms x 12
-# configurations x 3 seeds, 2 at a time, one core each, seed by seed), then the report.
+# Table I: the 72 baseline evaluations, then 144 trainings (recipe=paper with IPPO and MAPPO,
+# tree_residual_ippo_v1, tree_residual_mappo_v1; x 12 configurations x 3 seeds, 2 at a time,
+# one core each, seed by seed), then the report.
 # Resumable: run it again and it goes on where it stopped (experiments/table1.sh).
 table1: $(STAMP)
 	bash experiments/table1.sh

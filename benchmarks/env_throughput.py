@@ -47,7 +47,7 @@ from covrl.envs import CoverageEnv
 from covrl.envs import step as step_module
 from covrl.envs.malloc import keep_freed_memory
 from covrl.envs.reference import ReferenceCoverage
-from covrl.train import make_collector
+from covrl.learning.loop import make_collector
 
 PATHS = ("pure eager", "pure compiled", "env default", "env eager", "env compiled", "collector",
          "reference")

@@ -33,16 +33,11 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
-from covrl.models import (
-    OnInputs,
-    RolloutPolicy,
-    make_actor,
-    make_critic,
-    make_loss,
-    make_optimizer,
-)
+from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
+from covrl.learning.loop import make_collector, make_train_env, ppo_update
+from covrl.learning.models.mlp import OnInputs
+from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.runs import start
-from covrl.train import make_collector, make_train_env, ppo_update
 
 FLOOR_REPEATS = 3
 

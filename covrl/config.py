@@ -3,7 +3,7 @@ a misspelt key or a wrong type fails before anything runs.
 
 The YAML files in ``covrl/conf/`` (shipped inside the package) are the one place the values
 live; these dataclasses only say what may be picked, so their fields carry no defaults. The
-env schema is derived from :class:`covrl.envs.dynamics.CoverageParams`, the one list of the
+env schema is derived from :class:`covrl.envs.params.CoverageParams`, the one list of the
 model's parameters.
 """
 
@@ -17,9 +17,13 @@ from typing import Any
 
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig
 
+from covrl.baselines import BASELINES
 from covrl.envs.params import CoverageParams
+from covrl.learning.algorithms import ALGOS
+from covrl.learning.models import MODELS, ModelConfig
+from covrl.learning.models.mlp import ACTIVATIONS
 
 CONF_DIR = str(Path(__file__).resolve().parent / "conf")
 
@@ -68,35 +72,16 @@ class AlgoConfig:
 
 
 @dataclass
-class ModelConfig:
-    inputs: list[str] = MISSING
-    conv: list[int] = MISSING
-    num_cells: list[int] = MISSING
-    activation: str = MISSING
-    share_params: bool = MISSING
-    agent_index: int = MISSING
-    prior: str | None = MISSING
-    prior_logit: float = MISSING
-    no_reversal: bool = MISSING
-    input_norm: bool = MISSING
-    critic_state: bool = MISSING
-
-
-@dataclass
 class TrainConfig:
     episodes: int = MISSING
     num_envs: int = MISSING
     lr: float = MISSING
-    lr_final: float | None = MISSING
     seed: int = MISSING
     gamma: float = MISSING
     lmbda: float = MISSING
     clip_epsilon: float = MISSING
     entropy_coef: float = MISSING
-    entropy_coef_final: float | None = MISSING
-    explorers: str = MISSING
     critic_coef: float = MISSING
-    prior_coef: float = MISSING
     epochs: int = MISSING
     minibatch_size: int = MISSING
     max_grad_norm: float = MISSING
@@ -107,11 +92,7 @@ class TrainConfig:
     select_seed: int = MISSING
     checkpoint_every: int = MISSING
     resume: str | None = MISSING
-    warm_start: str | None = MISSING
-    warm_start_episodes: int = MISSING
-    warm_start_epochs: int = MISSING
-    warm_start_rounds: int = MISSING
-    warm_start_critic_iterations: int = MISSING
+    critic_only_iterations: int = MISSING
 
 
 @dataclass
@@ -163,36 +144,6 @@ class EvaluateConfig(RunConfig):
 
 
 @dataclass
-class RandomBaselineConfig:
-    """Uniform actions from the baseline's own generator."""
-
-    name: str = MISSING
-    seed: int = MISSING
-
-
-@dataclass
-class LawnmowerBaselineConfig:
-    """A fixed closed sweep of the agent's own strip of columns; no parameters."""
-
-    name: str = MISSING
-
-
-@dataclass
-class FormationBaselineConfig:
-    """A connected row formation sweeping the domain in boustrophedon passes."""
-
-    name: str = MISSING
-
-
-@dataclass
-class GreedyBaselineConfig:
-    """Head for the largest awareness deficit, discounted by ``gamma ** distance``."""
-
-    name: str = MISSING
-    gamma: float = MISSING
-
-
-@dataclass
 class BaselineRunConfig(RunConfig):
     """``covrl-baseline baseline=<name>``: score a non-learned controller."""
 
@@ -201,10 +152,7 @@ class BaselineRunConfig(RunConfig):
     eval: EvalConfig = MISSING
 
 
-ALGOS = {"ippo": False, "mappo": True}  # name -> centralised critic
-ACTIVATIONS = ("relu", "tanh")
 LOGGERS = ("tensorboard", "csv")
-EXPLORERS = ("all", "one")  # train.explorers: which agents sample their moves in training
 
 
 def register() -> None:
@@ -213,14 +161,12 @@ def register() -> None:
     cs.store(name="config_schema", node=Config)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(name="baseline_run_schema", node=BaselineRunConfig)
-    for name, node in (("random", RandomBaselineConfig), ("lawnmower", LawnmowerBaselineConfig),
-                       ("greedy", GreedyBaselineConfig),
-                       ("formation", FormationBaselineConfig),
-                       ("formation_local", FormationBaselineConfig),
-                       ("formation_tree", FormationBaselineConfig)):
-        cs.store(group="baseline", name=f"{name}_schema", node=node)
-    for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("model", ModelConfig),
-                        ("train", TrainConfig), ("logger", LoggerConfig), ("eval", EvalConfig)):
+    for name, entry in BASELINES.items():  # each baseline's YAML extends <name>_schema
+        cs.store(group="baseline", name=f"{name}_schema", node=entry.schema)
+    for name, entry in MODELS.items():  # and each model's
+        cs.store(group="model", name=f"{name}_schema", node=entry.schema)
+    for group, node in (("env", EnvConfig), ("algo", AlgoConfig), ("train", TrainConfig),
+                        ("logger", LoggerConfig), ("eval", EvalConfig)):
         cs.store(group=group, name=f"{group}_schema", node=node)
 
 
@@ -231,18 +177,6 @@ def compose_config(name: str = "config", overrides=(), return_hydra_config: bool
     register()
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         return compose(name, overrides=list(overrides), return_hydra_config=return_hydra_config)
-
-
-def env_kwargs(env_cfg, **overrides) -> dict:
-    """``CoverageEnv`` keyword arguments from an ``env`` config node, then ``overrides``."""
-    kwargs = OmegaConf.to_container(env_cfg, resolve=True) if OmegaConf.is_config(env_cfg) \
-        else dict(env_cfg)
-    return {**kwargs, "grid_size": tuple(kwargs["grid_size"]), **overrides}
-
-
-def iterations(train_cfg) -> int:
-    """A run's PPO iterations: each collects one episode in each of ``train.num_envs`` envs."""
-    return train_cfg.episodes // train_cfg.num_envs
 
 
 def _require(ok: bool, key: str, value, allowed: str) -> None:
@@ -261,8 +195,9 @@ def validate(cfg) -> None:
     _require(cfg.recipe_algo in (None, cfg.algo.name), "algo", cfg.algo.name,
              f"{cfg.recipe_algo!r} under recipe={cfg.recipe} (the recipe pins its algorithm; "
              f"drop the algo override)")
+    _require(cfg.model.name in MODELS, "model.name", cfg.model.name, f"one of {sorted(MODELS)}")
     _require(cfg.model.activation in ACTIVATIONS, "model.activation", cfg.model.activation,
-             f"one of {ACTIVATIONS}")
+             f"one of {tuple(ACTIVATIONS)}")
     _require(len(cfg.model.num_cells) >= 1 and min(cfg.model.num_cells) >= 1,
              "model.num_cells", list(cfg.model.num_cells), "a non-empty list of sizes >= 1")
     _require(cfg.logger.backend in LOGGERS, "logger.backend", cfg.logger.backend,
@@ -270,46 +205,34 @@ def validate(cfg) -> None:
     _require(len(cfg.env.grid_size) == 2, "env.grid_size", list(cfg.env.grid_size), "[W, H]")
     _require(len(cfg.model.inputs) >= 1, "model.inputs", list(cfg.model.inputs),
              "a non-empty list of the env's agent keys")
-    _require(all(c >= 1 for c in cfg.model.conv), "model.conv", list(cfg.model.conv),
-             "a list of channel counts >= 1 ([] for none)")
-    for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every",
-                "warm_start_episodes", "warm_start_epochs", "warm_start_rounds"):
+    _require(cfg.model.prior is None or cfg.model.prior in BASELINES, "model.prior",
+             cfg.model.prior, f"null or one of {sorted(BASELINES)}")
+    for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every"):
         _require(t[key] >= 1, f"train.{key}", t[key], ">= 1")
-    for key in ("critic_coef", "warm_start_critic_iterations"):
+    for key in ("critic_coef", "critic_only_iterations"):
         _require(t[key] >= 0, f"train.{key}", t[key], ">= 0")
     _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
              f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "
              f"each env)")
     for key in ("lr", "max_grad_norm", "reward_scale"):
         _require(t[key] > 0, f"train.{key}", t[key], "> 0")
-    _require(t.explorers in EXPLORERS, "train.explorers", t.explorers, f"one of {EXPLORERS}")
     _require(t.select_every >= 0, "train.select_every", t.select_every,
              ">= 0 (0: no selection)")
     _require(t.select_episodes >= 1, "train.select_episodes", t.select_episodes, ">= 1")
     _require(not t.select_every or t.select_seed != cfg.eval.seed, "train.select_seed",
              t.select_seed, f"other than eval.seed={cfg.eval.seed} (a policy is not picked "
              f"on the start states it is scored on)")
-    _require(t.lr_final is None or t.lr_final >= 0, "train.lr_final", t.lr_final,
-             "null or >= 0")
     for key in ("gamma", "lmbda"):
         _require(0 <= t[key] <= 1, f"train.{key}", t[key], "in [0, 1]")
     _require(t.clip_epsilon > 0, "train.clip_epsilon", t.clip_epsilon, "> 0")
     _require(t.entropy_coef >= 0, "train.entropy_coef", t.entropy_coef, ">= 0")
-    _require(t.entropy_coef_final is None or t.entropy_coef_final >= 0,
-             "train.entropy_coef_final", t.entropy_coef_final, "null or >= 0")
-    _require(t.prior_coef >= 0, "train.prior_coef", t.prior_coef, ">= 0")
-    _require(t.prior_coef == 0 or cfg.model.prior is not None, "train.prior_coef",
-             t.prior_coef, "0 without model.prior (it pulls the actor toward the prior's move)")
     _require(not cfg.model.no_reversal or cfg.model.prior is not None, "model.no_reversal",
              cfg.model.no_reversal, "false without model.prior (the rule defers to the prior)")
-    _require(not cfg.model.input_norm or not t.warm_start, "model.input_norm",
-             cfg.model.input_norm, f"false with train.warm_start={t.warm_start!r} (the clone "
-             f"would fit raw inputs its statistics then change)")
     validate_run(cfg)
 
 
 def validate_run(cfg) -> None:
     """What every entry point's config must hold (training, evaluation, baselines), checked
-    before anything runs (:func:`covrl.runs.start`)."""
+    before anything runs."""
     _require(cfg.eval.episodes >= 1, "eval.episodes", cfg.eval.episodes, ">= 1")
     _require(cfg.threads is None or cfg.threads >= 1, "threads", cfg.threads, "null or >= 1")

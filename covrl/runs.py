@@ -17,20 +17,19 @@ import torch
 from omegaconf import OmegaConf
 
 from covrl.atomic import write_json_atomic
-from covrl.config import validate_run
 from covrl.envs.malloc import keep_freed_memory, map_bytes
+from covrl.metrics import METRICS
 
 RESULTS = "results.json"
-TABLE1 = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score")
+TABLE1 = tuple(name for name, metric in METRICS.items() if metric.table == "table1")
 
 
 def start(cfg) -> None:
     """What every entry point does first: tune malloc where it pays (a process-wide change, so
     only entry points make it) and set torch's threads. Training always: its update copies
     tens of MB at any B (each minibatch, the value passes' inputs), which glibc would map and
-    unmap every time. An evaluation where the env's maps are large enough to need it. Checks
-    first what every entry point's config must hold (:func:`covrl.config.validate_run`)."""
-    validate_run(cfg)
+    unmap every time. An evaluation where the env's maps are large enough to need it. The
+    config is checked before (:func:`covrl.config.validate_run`)."""
     if "train" in cfg:
         keep_freed_memory()
     elif "env" in cfg and "checkpoint" not in cfg:  # covrl-evaluate's env: overrides only

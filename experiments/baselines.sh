@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every baseline on the rows of the learning experiments (three Table I rows, two held-out
-# configurations, two configurations held out until recipe=covrl took 64-64, and N = 7 sigma = 6
-# R = 7, held out until recipe=covrl took the searched PPO values, the last three);
+# configurations, two configurations held out until the residual recipes took 64-64, and N = 7 sigma = 6
+# R = 7, held out until tree_residual_*_v1 took the searched PPO values, the last three);
 # seconds each. Resumable like every covrl run.
 #   BASELINES=formation bash experiments/baselines.sh   # only these baselines again
 set -euo pipefail

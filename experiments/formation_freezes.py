@@ -14,7 +14,11 @@ import sys
 import torch
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import FormationBaseline, LocalFormationBaseline, TreeFormationBaseline
+from covrl.baselines.formation import (
+    FormationBaseline,
+    LocalFormationBaseline,
+    TreeFormationBaseline,
+)
 from covrl.envs import CoverageEnv
 
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Train on N = 4, run on M = 2..8: recipe=shared (shared parameters, so its weights do not
+# Train on N = 4, run on M = 2..8: recipe=shield_shared_v1 (shared parameters, so its weights do not
 # depend on N) at the paper preset (30 x 30, sigma = 5, R = 15), two seeds, each evaluated at
 # every M, beside every baseline at every M. Resumable: finished runs are skipped.
 #   bash experiments/generalisation.sh [OUT]   (default: multirun/generalisation)
@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 out=${1:-multirun/generalisation}
 for seed in 0 1; do
   run=$out/ippo_shared_N4_seed$seed
-  [ -f "$run/results.json" ] || .venv/bin/covrl-train recipe=shared train.seed=$seed threads=1 logger=csv \
+  [ -f "$run/results.json" ] || .venv/bin/covrl-train recipe=shield_shared_v1 train.seed=$seed threads=1 logger=csv \
     eval.gif=false hydra.run.dir="$run" 2>&1 | grep -v Warn | tail -1
   for m in 2 3 4 5 6 7 8; do
     [ -f "$run/on_M$m/evaluation.json" ] || .venv/bin/covrl-evaluate \

@@ -16,9 +16,9 @@ from pathlib import Path
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from covrl.checkpoint import load_checkpoint
-from covrl.evaluate import make_eval_env, policy_from_checkpoint
-from covrl.models import PRIOR_ACTION
+from covrl.evaluation.rollout import make_eval_env
+from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.policy import PRIOR_ACTION
 
 LONGEST_PERIOD = 60
 

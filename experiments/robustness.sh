@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Agents that fail: recipe=shared trained at N = 6, sigma = 7, R = 5 (two seeds, no failures in
+# Agents that fail: recipe=shield_shared_v1 trained at N = 6, sigma = 7, R = 5 (two seeds, no failures in
 # training), then scored with 0, 1 and 2 agents of each episode failing at step 250, beside
 # every baseline under the same failures. Resumable: finished runs are skipped.
 #   bash experiments/robustness.sh [OUT]   (default: multirun/robustness)
@@ -11,7 +11,7 @@ env="env.n_agents=6 env.sensing_radius=7.0 env.comm_range=5.0"
 for seed in 0 1; do
   run=$out/ippo_shared_N6_s7_R5_seed$seed
   # shellcheck disable=SC2086
-  [ -f "$run/results.json" ] || .venv/bin/covrl-train recipe=shared $env train.seed=$seed \
+  [ -f "$run/results.json" ] || .venv/bin/covrl-train recipe=shield_shared_v1 $env train.seed=$seed \
     threads=1 logger=csv eval.gif=false hydra.run.dir="$run" 2>&1 | grep -v Warn | tail -1
   for k in 1 2; do
     [ -f "$run/fail_$k/evaluation.json" ] || .venv/bin/covrl-evaluate \

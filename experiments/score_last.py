@@ -15,9 +15,9 @@ import torch
 from omegaconf import OmegaConf
 
 from covrl.atomic import write_json_atomic
-from covrl.checkpoint import load_checkpoint
-from covrl.evaluate import evaluate, policy_from_checkpoint
-from covrl.models import RolloutPolicy
+from covrl.evaluation.rollout import evaluate
+from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.policy import RolloutPolicy
 
 
 def main() -> None:

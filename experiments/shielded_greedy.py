@@ -17,13 +17,13 @@ import sys
 
 import torch
 
-from covrl.baselines import GreedyBaseline
-from covrl.config import compose_config, env_kwargs
+from covrl.baselines.greedy import GreedyBaseline
+from covrl.config import compose_config
 from covrl.envs import CoverageEnv
-from covrl.envs.coverage import working_agents
+from covrl.envs.coverage import env_kwargs, working_agents
 from covrl.envs.graph import comm_graph
 from covrl.envs.shield import action_mask
-from covrl.evaluate import evaluate
+from covrl.evaluation.rollout import evaluate
 
 
 class ShieldedGreedy(GreedyBaseline):

@@ -1,28 +1,41 @@
 #!/usr/bin/env bash
 # Table I again (`make table1`): the six baselines on the twelve configurations, then the
-# recipes x IPPO/MAPPO x the twelve configurations, one training seed at a time (every cell
-# gets seed 0 before any gets seed 1, so a sweep cut short is still a whole table), then the
-# report. Resumable at any point: a finished run (results.json) is skipped and an interrupted
-# one resumes from its checkpoint, also on a fresh machine for the runs committed under
-# docs/results/runs/ (below). Spread it over machines with RECIPES / SEEDS and merge by
-# giving covrl-report every folder.
-#   bash experiments/table1.sh                      # recipe=paper and recipe=covrl, seeds 0 1 2
-#   RECIPES=shared bash experiments/table1.sh       # the former recipe=covrl: its 72 runs are
-#                                                   # committed, so this finds them done
-#   RECIPES=covrl SEEDS="1 2" bash experiments/table1.sh
-#   JOBS=1 bash experiments/table1.sh               # one run at a time (default: 2, one a core)
+# frozen recipes x the twelve configurations (recipe=paper with IPPO and MAPPO, a recipe that
+# pins its algorithm with that one), one training seed at a time (every cell gets seed 0 before
+# any gets seed 1, so a sweep cut short is still a whole table), then the report. Resumable at
+# any point: a finished run (results.json) is skipped and an interrupted one resumes from its
+# checkpoint, also on a fresh machine for the runs committed under docs/results/runs/ (below).
+# Spread it over machines with RECIPES / SEEDS and merge by giving covrl-report every folder.
+#   bash experiments/table1.sh                                  # paper, tree_residual_*_v1, seeds 0 1 2
+#   RECIPES=shield_shared_v1 bash experiments/table1.sh        # committed: finds its 72 runs done
+#   RECIPES=tree_residual_mappo_v1 SEEDS="1 2" bash experiments/table1.sh
+#   JOBS=1 bash experiments/table1.sh                           # one run at a time (default: 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-recipes=${RECIPES:-paper covrl}
+recipes=${RECIPES:-paper tree_residual_ippo_v1 tree_residual_mappo_v1}
 seeds=${SEEDS:-0 1 2}
 jobs=${JOBS:-2}
 bin=.venv/bin
 # Runs finished on another machine and committed (docs/results/runs/table1*, by
-# experiments/export_runs.py) count as done here: their results.json marks them finished.
+# experiments/export_runs.py) count as done here: their results.json marks them finished. Their
+# folders carry the recipe names of the day; a run is found under its frozen recipe's name.
+frozen_name() {  # <algo>_<recipe then>_<config> -> <algo>_<frozen recipe>_<config>
+  local algo=${1%%_*} rest=${1#*_}
+  case "$rest" in
+    covrl_local_*) echo "${algo}_local_residual_v1_${rest#covrl_local_}" ;;
+    covrl_wide_*) echo "${algo}_local_residual_wide_v1_${rest#covrl_wide_}" ;;
+    covrl_*) echo "${algo}_tree_residual_${algo}_v1_${rest#covrl_}" ;;
+    shared_*) echo "${algo}_shield_shared_v1_${rest#shared_}" ;;
+    residual_*) echo "${algo}_formation_residual_v1_${rest#residual_}" ;;
+    *) echo "$1" ;;
+  esac
+}
 for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; do
   [ -f "$kept/results.json" ] || continue
-  case "$kept" in *baselines*) into=multirun/baselines ;; *) into=multirun/table1 ;; esac
-  name=$(basename "$kept")
+  case "$kept" in
+    *baselines*) into=multirun/baselines; name=$(basename "$kept") ;;
+    *) into=multirun/table1; name=$(frozen_name "$(basename "$kept")") ;;
+  esac
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
 $bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \
@@ -31,8 +44,10 @@ $bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_loca
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
 for seed in $seeds; do
   for recipe in $recipes; do
-    $bin/covrl-train -m experiment=table1 recipe="$recipe" train.seed="$seed" \
-      hydra/launcher=local hydra.launcher.n_jobs="$jobs" threads=1 logger=csv
+    # the algorithm a recipe pins (recipe_algo in its YAML), else both
+    algos=$(sed -n 's/^recipe_algo: *//p' "covrl/conf/recipe/$recipe.yaml")
+    $bin/covrl-train -m experiment=table1 recipe="$recipe" algo="${algos:-ippo,mappo}" \
+      train.seed="$seed" hydra/launcher=local hydra.launcher.n_jobs="$jobs" threads=1 logger=csv
   done
 done
 $bin/covrl-report multirun/table1 multirun/baselines --out docs/results

@@ -3,7 +3,7 @@
 # with one thread each. Resumable: the same command again replays the seeded sampler, whose
 # finished trials (each in a dir named by its parameters) return their results.json at once,
 # and the interrupted one resumes from its checkpoint; then the search goes on.
-#   experiments/tune.sh OUT recipe=covrl env.n_agents=5 env.comm_range=6   # any overrides
+#   experiments/tune.sh OUT recipe=shield_shared_v1 env.n_agents=5 env.comm_range=6   # any overrides
 #   TRIALS=40 experiments/tune.sh OUT ...
 # The trials so far, best first: .venv/bin/python experiments/tune_results.py OUT
 set -euo pipefail

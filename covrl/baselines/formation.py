@@ -62,6 +62,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from covrl.baselines import baseline
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
 from covrl.envs.graph import comm_graph
@@ -69,6 +70,7 @@ from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.envs.shield import MASK, action_mask
 
 
+@baseline("formation")
 class FormationBaseline(TensorDictModuleBase):
     """Reads ``("agents", "position") [B, N, 2]``; writes ``("agents", "action") [B, N]``."""
 
@@ -193,6 +195,7 @@ def first_allowed(allowed: torch.Tensor, first: torch.Tensor,
     return torch.where(ok_first, first, torch.where(ok_second, second, HOLD))
 
 
+@baseline("formation_local")
 class LocalFormationBaseline(FormationBaseline):
     """The formation sweep from linked team-mates only (the module's docstring)."""
 
@@ -207,6 +210,7 @@ class LocalFormationBaseline(FormationBaseline):
         return slot, *self.senior(position, rank, linked)
 
 
+@baseline("formation_tree")
 class TreeFormationBaseline(FormationBaseline):
     """The formation sweep kept over the shortest paths to the leader (the module's
     docstring)."""

@@ -31,16 +31,20 @@ baseline with more information than the policies it is compared with. Failed age
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
+from omegaconf import MISSING
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from covrl.baselines import BaselineConfig, baseline
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import working_agents
 from covrl.envs.graph import comm_graph, graph
+from covrl.envs.grid import HOLD
 from covrl.envs.params import free_cells
 from covrl.envs.physics import move
-from covrl.envs.grid import HOLD
 
 
 def connected(position: torch.Tensor, comm_d2: int, alive: torch.Tensor) -> torch.Tensor:
@@ -51,6 +55,12 @@ def connected(position: torch.Tensor, comm_d2: int, alive: torch.Tensor) -> torc
     return graph(position.reshape(-1, n, 2), comm_d2, working.reshape(-1, n)).connected.view(lead)
 
 
+@dataclass
+class GreedyConfig(BaselineConfig):
+    gamma: float = MISSING  # a cell's score: (1 - Z) * gamma ** (distance in cells)
+
+
+@baseline("greedy", GreedyConfig)
 class GreedyBaseline(TensorDictModuleBase):
     """Reads ``("agents", "z") [B, N, H, W]`` (own Z map) and ``("agents",
     "position") [B, N, 2]`` of every agent; writes ``("agents", "action") [B, N]`` int64.

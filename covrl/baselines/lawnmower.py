@@ -26,6 +26,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from covrl.baselines import baseline
 from covrl.envs import CoverageEnv
 from covrl.envs.grid import EAST, NORTH, SOUTH, WEST
 
@@ -55,6 +56,7 @@ def tour_action(c: torch.Tensor, y: torch.Tensor, w: torch.Tensor, height: int) 
     return torch.where(y == 0, lane, sweep)
 
 
+@baseline("lawnmower")
 class LawnmowerBaseline(TensorDictModuleBase):
     """Agent i sweeps columns ``strips(...)[0][i] .. strips(...)[1][i] - 1`` forever.
 

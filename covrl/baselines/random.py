@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
+from omegaconf import MISSING
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from covrl.baselines import BaselineConfig, baseline
 from covrl.envs import CoverageEnv
 
+
+@dataclass
+class RandomConfig(BaselineConfig):
+    seed: int = MISSING  # of the controller's own generator
+
+
+@baseline("random", RandomConfig)
 
 class RandomBaseline(TensorDictModuleBase):
     """Each agent picks north, south, east, west or hold uniformly at random.

@@ -8,7 +8,7 @@ with one log line; nothing fails for want of a compiler. The first call of each 
 compiles and says how long it took; inductor keeps the result in its on-disk cache, so a
 later process with the same shape loads it in 2-3 s (``docs/performance.md``).
 :class:`Compiled` does that timing and falling back for any function: the step, and in
-training the rollout policy (:class:`covrl.models.RolloutPolicy`), which is compiled where
+training the rollout policy (:class:`covrl.learning.policy.RolloutPolicy`), which is compiled where
 the training env's step is.
 """
 
@@ -88,7 +88,7 @@ class Compiled:
     """``compiled``, a ``torch.compile`` of ``fn`` (``what`` it is), which times the first
     call of each input shape (the compilation; ``shape(*args)`` names the shape) and falls
     back to ``fn`` for good if compiling fails. The env's step is one; the rollout policy's
-    probabilities another (:mod:`covrl.models`)."""
+    probabilities another (:mod:`covrl.learning.policy`)."""
 
     def __init__(self, fn, compiled, what: str, shape):
         self.eager, self.compiled, self.what, self.shape = fn, compiled, what, shape

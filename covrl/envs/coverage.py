@@ -1,8 +1,10 @@
-"""``CoverageEnv``: the TorchRL face of :mod:`covrl.envs.dynamics` (specs, reset, step)."""
+"""``CoverageEnv``: the TorchRL face of the pure step (:mod:`covrl.envs.step`): specs, reset,
+step."""
 
 from __future__ import annotations
 
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
@@ -19,6 +21,13 @@ from covrl.envs.views import COARSE_CHANNELS, LOCAL_CHANNELS
 OPTIONAL_KEYS = ("action_mask", "local_view", "coarse_view", "last_move")
 # per agent and cell: all by default; `maps=` keeps fewer (a learner, the maps its model reads)
 MAPS = ("observation", "z", "awareness")
+
+
+def env_kwargs(env_cfg, **overrides) -> dict:
+    """``CoverageEnv`` keyword arguments from an ``env`` config node, then ``overrides``."""
+    kwargs = OmegaConf.to_container(env_cfg, resolve=True) if OmegaConf.is_config(env_cfg) \
+        else dict(env_cfg)
+    return {**kwargs, "grid_size": tuple(kwargs["grid_size"]), **overrides}
 
 
 def working_agents(td: TensorDictBase) -> torch.Tensor:
@@ -45,7 +54,7 @@ class CoverageEnv(EnvBase, metaclass=_TakesCompile):
     """N agents persistently covering a ``W x H`` grid while staying connected.
 
     One agent group ``"agents"``; batch size ``[num_envs]``. The model's parameters are the
-    keyword arguments of :class:`~covrl.envs.dynamics.CoverageParams` (defaults: the paper
+    keyword arguments of :class:`~covrl.envs.params.CoverageParams` (defaults: the paper
     preset; ``grid_size`` is ``(W, H)``), validated there and kept in ``env.params``;
     ``docs/model.md`` is the contract. ``compile="auto"`` (the default) runs the step through
     ``torch.compile`` from 64 envs on where a compiler is present, ``True`` at any batch size,

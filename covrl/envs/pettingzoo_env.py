@@ -27,7 +27,7 @@ from covrl.envs.rewards import REWARD_TERMS
 class CoverageParallelEnv(ParallelEnv):
     """PettingZoo's parallel API over ``CoverageEnv(num_envs=1, seed=seed, **params)``.
 
-    ``params`` are :class:`~covrl.envs.dynamics.CoverageParams` keywords; ``render_mode``
+    ``params`` are :class:`~covrl.envs.params.CoverageParams` keywords; ``render_mode``
     ``"rgb_array"`` renders the frames of :mod:`covrl.envs.render`. An agent left out of the
     actions of a step holds (action 4).
     """

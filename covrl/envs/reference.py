@@ -1,7 +1,7 @@
 """A plain reference implementation of the contract in ``docs/model.md``: Python loops over
 environments and agents, numpy over cells, float64 throughout.
 
-It is written from that contract, independently of :mod:`covrl.envs.dynamics`, and serves as the
+It is written from that contract, independently of :mod:`covrl.envs.step`, and serves as the
 oracle of the tests and the baseline of ``benchmarks/env_throughput.py``. Not for training.
 """
 

@@ -5,8 +5,12 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import FormationBaseline, LocalFormationBaseline, TreeFormationBaseline
-from covrl.baselines.formation import relay
+from covrl.baselines.formation import (
+    FormationBaseline,
+    LocalFormationBaseline,
+    TreeFormationBaseline,
+    relay,
+)
 from covrl.envs import CoverageEnv
 from covrl.envs.graph import comm_graph, reachability
 from covrl.envs.grid import EAST, HOLD, MOVES, NORTH, SOUTH, WEST

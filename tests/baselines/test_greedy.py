@@ -5,11 +5,11 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import GreedyBaseline
-from covrl.config import env_kwargs
+from covrl.baselines.greedy import GreedyBaseline
 from covrl.envs import CoverageEnv
+from covrl.envs.coverage import env_kwargs
 from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
-from covrl.evaluate import evaluate
+from covrl.evaluation.rollout import evaluate
 
 
 def tensordict(position, z, width, height):

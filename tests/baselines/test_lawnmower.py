@@ -4,12 +4,11 @@ import pytest
 import torch
 from torchrl.envs.utils import step_mdp
 
-from covrl.baselines import LawnmowerBaseline
-from covrl.baselines.lawnmower import strips, tour_action
-from covrl.config import env_kwargs
+from covrl.baselines.lawnmower import LawnmowerBaseline, strips, tour_action
 from covrl.envs import CoverageEnv
+from covrl.envs.coverage import env_kwargs
 from covrl.envs.grid import EAST, NORTH, SOUTH, WEST
-from covrl.evaluate import evaluate
+from covrl.evaluation.rollout import evaluate
 
 STEP = {NORTH: (0, 1), SOUTH: (0, -1), EAST: (1, 0), WEST: (-1, 0)}
 

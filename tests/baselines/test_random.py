@@ -3,10 +3,10 @@
 import pytest
 import torch
 
-from covrl.baselines import RandomBaseline
-from covrl.config import env_kwargs
+from covrl.baselines.random import RandomBaseline
 from covrl.envs import CoverageEnv
-from covrl.evaluate import evaluate
+from covrl.envs.coverage import env_kwargs
+from covrl.evaluation.rollout import evaluate
 
 
 def draws(policy, env, calls):

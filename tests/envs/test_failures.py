@@ -143,7 +143,7 @@ def test_a_bad_failure_prob_is_refused(p):
 
 
 def test_the_evaluation_scores_the_best_working_agent_before_and_after_the_failure():
-    from covrl.evaluate import summarise
+    from covrl.evaluation.rollout import summarise
 
     # 1 episode, 4 steps, 2 agents; agent 1 (the better map) fails at step 3
     alive = torch.tensor([[[True, True], [True, True], [True, False], [True, False]]])
@@ -163,7 +163,7 @@ def test_the_evaluation_scores_the_best_working_agent_before_and_after_the_failu
 
 
 def test_the_failure_schedule_fails_k_agents_at_the_step():
-    from covrl.evaluate import failure_schedule
+    from covrl.evaluation.rollout import failure_schedule
 
     plan = failure_schedule(50, 6, 2, 250, seed=3)
     assert ((plan == 250).sum(-1) == 2).all() and ((plan == -1).sum(-1) == 4).all()

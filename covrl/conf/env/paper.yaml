@@ -1,5 +1,5 @@
 # The paper preset (section IV, Table I; the domain size is the one docs/model.md fixes).
-# The same values are the defaults of covrl.envs.dynamics.CoverageParams (a test holds them equal).
+# The same values are the defaults of covrl.envs.params.CoverageParams (a test holds them equal).
 defaults:
   - env_schema
   - _self_

@@ -1,4 +1,4 @@
-"""``covrl-train``: PPO (IPPO or MAPPO) on the coverage env, then the Table I evaluation.
+"""The training loop: PPO (IPPO or MAPPO) on the coverage env, then the Table I evaluation.
 
 Reads top to bottom like TorchRL's ``sota-implementations/multiagent/mappo_ippo.py``: env,
 actor, critic, collector, loss, loop. One iteration collects one episode in each of
@@ -11,38 +11,30 @@ import gc
 import time
 from pathlib import Path
 
-import hydra
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
-from covrl import config as config_module
-from covrl import warm_start
-from covrl.checkpoint import TrainingCheckpoint
-from covrl.config import CONF_DIR, env_kwargs, iterations, validate
 from covrl.envs import CoverageEnv
-from covrl.envs.coverage import MAPS
+from covrl.envs.coverage import MAPS, env_kwargs
 from covrl.envs.rewards import REWARD_TERMS
-from covrl.evaluate import evaluate
-from covrl.interrupt import StopRequest
-from covrl.metrics import connectivity_score
-from covrl.models import (
+from covrl.evaluation.rollout import evaluate
+from covrl.learning.algorithms import (
     LEARNING_REWARD,
-    RolloutPolicy,
     critic_reads_state,
-    make_actor,
     make_critic,
     make_loss,
     make_optimizer,
-    prior_cross_entropy,
-    update_input_norms,
 )
-from covrl.runs import run_once, start
-from covrl.select import Selection
+from covrl.learning.checkpoint import TrainingCheckpoint
+from covrl.learning.interrupt import StopRequest
+from covrl.learning.policy import RolloutPolicy, make_actor
+from covrl.learning.selection import Selection
+from covrl.metrics import connectivity_score
+from covrl.runs import run_once
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
@@ -117,37 +109,14 @@ def minibatches(frames: TensorDictBase, size: int, epochs: int):
             yield rows(frames, index)
 
 
-def annealed(train_cfg, start: float, final: float | None, iteration: int) -> float:
-    """``start`` in every iteration (0-based) when ``final`` is None, else falling linearly
-    from ``start`` in the first iteration to ``final`` in the last."""
-    if final is None:
-        return start
-    last = iterations(train_cfg) - 1
-    progress = min(iteration / last, 1.0) if last > 0 else 1.0
-    return start + progress * (final - start)
-
-
-def entropy_coef(train_cfg, iteration: int) -> float:
-    """The entropy bonus of ``iteration``: ``entropy_coef``, or falling to
-    ``entropy_coef_final``, so that the policy the evaluation scores by its most likely move
-    has learned to be near deterministic."""
-    return annealed(train_cfg, train_cfg.entropy_coef, train_cfg.entropy_coef_final, iteration)
-
-
-def learning_rate(train_cfg, iteration: int) -> float:
-    """The learning rate of ``iteration``: ``lr``, or falling to ``lr_final`` (PPO's annealed
-    learning rate, Schulman et al. 2017), so that the last updates move the policy least."""
-    return annealed(train_cfg, train_cfg.lr, train_cfg.lr_final, iteration)
-
-
 def values_of_states(critic, data: TensorDictBase) -> None:
     """The critic's values of the states and of the next states of ``data`` ``[B, T]``,
-    which the estimator reads (:func:`covrl.models.make_loss`); its own call stacks both into
-    one batch first, a copy of every observation that took a third of its time. A step's next
-    state is the state of the step after it unless its episode ended there (the collector
-    writes ``step_mdp`` of one into the other), so the critic runs on the states, then on the
-    next states only of the steps that end an episode or the batch: one pass over the batch,
-    not two."""
+    which the estimator reads (:func:`covrl.learning.algorithms.make_loss`); its own call
+    stacks both into one batch first, a copy of every observation that took a third of its
+    time. A step's next state is the state of the step after it unless its episode ended
+    there (the collector writes ``step_mdp`` of one into the other), so the critic runs on
+    the states, then on the next states only of the steps that end an episode or the batch:
+    one pass over the batch, not two."""
     key = critic.out_keys[0]
     value = critic(data).get(key)
     nxt = data.get("next")
@@ -165,12 +134,9 @@ def ppo_update(loss_module, optim, data: TensorDictBase, train_cfg,
     """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
     as ``LEARNING_REWARD``), then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
-    ``actor_learns`` only the critic's term is minimised (after a warm start). With
-    ``train.prior_coef`` the actor's terms include the pull toward the prior's move."""
+    ``actor_learns`` only the critic's term is minimised (the first iterations of a residual
+    actor, ``train.critic_only_iterations``)."""
     terms = LOSS_TERMS if actor_learns else ("loss_critic",)
-    pull = actor_learns and train_cfg.prior_coef > 0
-    if pull:
-        terms = (*terms, "loss_prior")
     data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
     with torch.no_grad():
         values_of_states(loss_module.critic_network, data)
@@ -180,9 +146,6 @@ def ppo_update(loss_module, optim, data: TensorDictBase, train_cfg,
     losses = []
     for batch in minibatches(frames, size, train_cfg.epochs):
         loss_vals = loss_module(batch)
-        if pull:
-            loss_vals["loss_prior"] = train_cfg.prior_coef * prior_cross_entropy(
-                loss_module, batch)
         loss = sum(loss_vals[k] for k in terms)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
@@ -216,13 +179,18 @@ def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, fra
                     conn=f"{metrics['connectivity/fraction_connected']:.2f}")
 
 
+def iterations(train_cfg) -> int:
+    """A run's PPO iterations: each collects one episode in each of ``train.num_envs`` envs."""
+    return train_cfg.episodes // train_cfg.num_envs
+
+
 def train(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload.
+    """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload. ``cfg``
+    as :func:`covrl.config.validate` accepts it (``covrl-train`` checks it first).
 
     A run dir that already holds ``results.json`` is done (:func:`covrl.runs.run_once`);
     one that holds a checkpoint is resumed.
     """
-    validate(cfg)
     return run_once(cfg, run_dir, cfg.algo.name, lambda: train_and_evaluate(cfg, Path(run_dir)))
 
 
@@ -232,19 +200,15 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, device)
-    policy = RolloutPolicy(actor, compile=env.step_compiled,  # the actor, for rollouts
-                           one_explorer=cfg.train.explorers == "one")
+    policy = RolloutPolicy(actor, compile=env.step_compiled)  # the actor, for rollouts
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
-    selection = Selection(cfg, actor, device, compile=env.step_compiled)
+    selection = Selection(cfg, actor, device, iterations(cfg.train), compile=env.step_compiled)
     checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env,
                                     actor, loss_module, optim, selection)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
-    if cfg.train.warm_start and iteration == 0:  # a resumed run was warm-started already
-        for key, value in warm_start.clone(actor, cfg, device).items():
-            logger.log_scalar(key, value, step=0)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = cfg.train.episodes * cfg.env.max_steps
@@ -257,20 +221,10 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
         try:
             for data in collector if frames < total_frames else ():
                 collected = time.perf_counter()
-                actor_learns = not (cfg.train.warm_start or cfg.model.prior) or \
-                    iteration >= cfg.train.warm_start_critic_iterations
-                loss_module.entropy_coeff.fill_(entropy_coef(cfg.train, iteration))
-                for group in optim.param_groups:
-                    group["lr"] = learning_rate(cfg.train, iteration)
-                # model.input_norm's statistics take the batch in before an update in which the
-                # actor takes no step, or the first; after the others, whose actor learns with
-                # the statistics its batch was collected with
-                norm_first = not actor_learns or iteration == 0
-                if norm_first:
-                    update_input_norms(data, actor, critic)
+                # a residual actor starts as its prior: the critic learns its values first
+                actor_learns = cfg.model.prior is None or \
+                    iteration >= cfg.train.critic_only_iterations
                 losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns)
-                if not norm_first:
-                    update_input_norms(data, actor, critic)
                 collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel()
                 if iteration == first + 1:  # what exists after the first, which compiled,
@@ -306,17 +260,3 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
     return {**result, **selection.summary(), "recipe": cfg.recipe, "frames": frames,
             "iterations": iteration}
-
-
-config_module.register()
-
-
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> float:
-    """Returns the run's mean awareness: the objective of ``experiment=tune``."""
-    start(cfg)
-    return train(cfg, Path(HydraConfig.get().runtime.output_dir))["mean_awareness"]
-
-
-if __name__ == "__main__":
-    main()

@@ -7,7 +7,7 @@ import sys
 import pytest
 from omegaconf import OmegaConf
 
-from covrl.train import train
+from covrl.learning.loop import train
 
 
 def test_table1_sweeps_the_paper_grid_for_both_algorithms(cfg_of):
@@ -55,7 +55,7 @@ def test_the_tuning_experiment_searches_ppo_with_optuna(cfg_of):
     assert cfg.hydra.sweeper._target_.endswith("OptunaSweeper")
     assert cfg.hydra.sweeper.direction == "maximize"
     assert {"train.lr", "train.epochs", "train.entropy_coef", "train.minibatch_size",
-            "train.lmbda", "train.clip_epsilon", "train.value_norm", "model.input_norm"} <= set(
+            "train.lmbda", "train.clip_epsilon", "train.value_norm"} <= set(
         cfg.hydra.sweeper.params)
 
 

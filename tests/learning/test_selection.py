@@ -5,14 +5,15 @@ import json
 import pytest
 import torch
 
-from covrl import select
-from covrl.checkpoint import load_checkpoint
-from covrl.config import env_kwargs, validate
+from covrl.config import validate
 from covrl.envs import CoverageEnv
-from covrl.evaluate import evaluate, make_eval_env, policy_from_checkpoint
-from covrl.models import RolloutPolicy, make_actor
-from covrl.select import Selection
-from covrl.train import train
+from covrl.envs.coverage import env_kwargs
+from covrl.evaluation.rollout import evaluate, make_eval_env
+from covrl.learning import selection as select
+from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.loop import train
+from covrl.learning.policy import RolloutPolicy, make_actor
+from covrl.learning.selection import Selection
 
 
 def tiny_selection(tiny_cfg, *overrides):

@@ -1,11 +1,8 @@
 """Score a policy the way section IV does: 10 seeded episodes, collision resolution off,
-argmax actions; Table I metrics and a few more. Any module that reads the env's tensordict
-and writes ``("agents", "action")`` can be scored, learned or not. ``eval.failures=k`` makes
-k agents of each episode (drawn from ``eval.seed``) fail at step ``eval.failure_step``.
-
-``covrl-evaluate checkpoint=<path>`` re-scores a saved policy without retraining;
-``covrl-evaluate checkpoint=<path> env.n_agents=6`` runs it with other env values (a policy
-with shared parameters trained on N agents, run on M).
+argmax actions; the metrics of :data:`covrl.metrics.METRICS`. Any module that reads the env's
+tensordict and writes ``("agents", "action")`` can be scored, learned or not.
+``eval.failures=k`` makes k agents of each episode (drawn from ``eval.seed``) fail at step
+``eval.failure_step``.
 """
 
 from __future__ import annotations
@@ -13,24 +10,16 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm import tqdm
 
-from covrl import config as config_module
-from covrl.atomic import write_atomic, write_json_atomic
-from covrl.checkpoint import load_checkpoint, selected_actor
-from covrl.config import CONF_DIR, env_kwargs
-from covrl.envs import CoverageEnv
-from covrl.envs import params
-from covrl.envs import physics
+from covrl.atomic import write_atomic
+from covrl.envs import CoverageEnv, params, physics
+from covrl.envs.coverage import env_kwargs
 from covrl.metrics import METRICS, Episodes, cluster_fractions, table1_awareness
-from covrl.models import make_actor
-from covrl.runs import start, table1_row
 
 
 def make_eval_env(env_cfg, eval_cfg, device="cpu", **overrides) -> CoverageEnv:
@@ -40,39 +29,6 @@ def make_eval_env(env_cfg, eval_cfg, device="cpu", **overrides) -> CoverageEnv:
     return CoverageEnv(num_envs=eval_cfg.episodes, seed=eval_cfg.seed, device=device,
                        **env_kwargs(env_cfg, collision_resolution=eval_cfg.collision_resolution,
                                     **overrides))
-
-
-def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
-    """The saved actor (the selected one where the run selects, :mod:`covrl.select`), rebuilt
-    from the saved config on ``device``; returns
-    ``(actor, run_cfg)``. ``env_overrides`` (e.g. ``{"n_agents": 6}``) change the env it is
-    built for, and ``run_cfg.env`` with them: a policy trained on N agents run on M. Raises
-    a ``ValueError`` saying why when the saved weights do not fit that env."""
-    cfg = OmegaConf.create(checkpoint["config"])
-    trained = dict(cfg.env)
-    cfg.env = OmegaConf.merge(cfg.env, dict(env_overrides or {}))
-    probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
-    actor = make_actor(probe, cfg.model, device)
-    saved, built = selected_actor(checkpoint), actor.state_dict()
-    misfit = [k for k in built if k not in saved or saved[k].shape != built[k].shape]
-    if misfit:
-        changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})
-                   if trained.get(k) != cfg.env[k]}
-        other_n = cfg.env.n_agents != trained["n_agents"]
-        if other_n and not cfg.model.share_params:
-            why = (f"its actor has one network per agent (model.share_params=false), for "
-                   f"{trained['n_agents']} agents; train with model.share_params=true (as "
-                   f"recipe=shared and recipe=covrl do) for weights that do not depend on N")
-        elif other_n and cfg.model.get("agent_index"):
-            why = (f"its inputs end with a one-hot agent index of width "
-                   f"model.agent_index={cfg.model.agent_index}")
-        else:
-            why = (f"its weights are shaped for the inputs of the env it was trained on "
-                   f"(model.inputs={list(cfg.model.inputs)}), which these env values change")
-        raise ValueError(f"the checkpoint's policy cannot run with env {changed}: {why} "
-                         f"(mismatched: {misfit[:3]})")
-    actor.load_state_dict(saved)
-    return actor.eval(), cfg
 
 
 def failure_schedule(episodes: int, n_agents: int, failures: int, step: int,
@@ -208,27 +164,3 @@ def evaluate(policy, env_cfg, eval_cfg, device="cpu", out_dir: Path | None = Non
 def save_npz(path: Path, arrays: dict) -> None:
     with open(path, "wb") as f:  # a file object: numpy would append ".npz" to a path
         np.savez_compressed(f, **arrays)
-
-
-config_module.register()
-
-
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="evaluate")
-def main(cfg: DictConfig) -> None:
-    start(cfg)
-    overrides = {k: v for k, v in OmegaConf.to_container(cfg.env).items() if v is not None}
-    saved = load_checkpoint(cfg.checkpoint)
-    policy, run_cfg = policy_from_checkpoint(saved, cfg.device, overrides)
-    out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
-    result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
-    result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
-                  eval=OmegaConf.to_container(cfg.eval),
-                  trained_env=saved["config"]["env"],
-                  recipe=run_cfg.recipe, config=OmegaConf.to_container(run_cfg))
-    write_json_atomic(out / "evaluation.json", result)
-    print(table1_row(result))
-    print(f"wrote {out / 'evaluation.json'}")
-
-
-if __name__ == "__main__":
-    main()

@@ -9,7 +9,7 @@ import pytest
 from hydra.errors import ConfigCompositionException
 
 from covrl.baselines import BASELINES
-from covrl.baselines.run import make_baseline, run
+from covrl.cli.baseline import make_baseline, run
 
 EVALUATE_KEYS = {"min_awareness", "max_awareness", "mean_awareness", "connectivity_score",
                  "connected_fraction", "P(c)", "per_episode", "awareness_over_time",

@@ -17,14 +17,14 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from covrl import runs
-from covrl.checkpoint import TrainingCheckpoint, load_checkpoint
 from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.params import CoverageParams
-from covrl.evaluate import evaluate, policy_from_checkpoint
-from covrl.interrupt import StopRequest
-from covrl.models import InputNorm, make_actor
-from covrl.train import entropy_coef, learning_rate, make_train_env, train
+from covrl.evaluation.rollout import evaluate
+from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.interrupt import StopRequest
+from covrl.learning.loop import make_train_env, train
+from covrl.learning.policy import make_actor
 
 
 def test_default_config_is_the_paper_preset(cfg_of):
@@ -72,39 +72,16 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.gamma=1.5", "train.gamma"), ("model.activation=gelu", "model.activation"),
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
-    ("train.entropy_coef_final=-0.1", "train.entropy_coef_final"),
-    ("train.lr_final=-1e-4", "train.lr_final"),
-    ("train.explorers=two", "train.explorers"),
-    ("train.prior_coef=1", "train.prior_coef"),  # a pull toward no prior
-    ("train.prior_coef=-1 model.prior=formation", "train.prior_coef"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
-    ("model.input_norm=true train.warm_start=greedy", "model.input_norm"),
-    ("model.inputs=[]", "model.inputs"), ("model=cnn model.conv=[16,0]", "model.conv"),
-    ("train.warm_start_epochs=0", "train.warm_start_epochs"),
-    ("train.warm_start_rounds=0", "train.warm_start_rounds"),
-    ("train.warm_start_episodes=0", "train.warm_start_episodes"),
+    ("model.inputs=[]", "model.inputs"), ("model.name=cnn", "model.name"),
+    ("model.prior=nobody", "model.prior"), ("recipe=covrl algo=ippo", "algo"),
     ("train.critic_coef=-1", "train.critic_coef"),
-    ("train.warm_start_critic_iterations=-1", "train.warm_start_critic_iterations"),
+    ("train.critic_only_iterations=-1", "train.critic_only_iterations"),
     ("threads=0", "threads"),
 ])
 def test_bad_values_fail_with_the_key_named(override, key, cfg_of):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         validate(cfg_of(*override.split()))
-
-
-@pytest.mark.parametrize("name", ["config", "evaluate", "baseline"])
-@pytest.mark.parametrize("override, key", [("threads=-1", "threads"),
-                                           ("eval.episodes=0", "eval.episodes")])
-def test_every_entry_point_checks_its_run_before_it_sets_anything(name, override, key,
-                                                                  cfg_of, monkeypatch):
-    """covrl-train, covrl-evaluate and covrl-baseline start with ``runs.start``: a bad value
-    fails there, naming its key, before torch's threads are set (torch would raise its own
-    RuntimeError for -1) or an env is built with no episodes."""
-    calls = []
-    monkeypatch.setattr(torch, "set_num_threads", calls.append)
-    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
-        runs.start(cfg_of(override, name=name))
-    assert not calls
 
 
 def test_library_defaults_are_the_paper_yaml(cfg_of):
@@ -139,49 +116,63 @@ def test_bad_env_values_fail_before_training(tmp_path, tiny_cfg):
 
 
 def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
-    paper, shared = cfg_of(), cfg_of("recipe=shared", "algo=mappo", "env.view_radius=3")
+    paper = cfg_of()
+    shared = cfg_of("recipe=shield_shared_v1", "algo=mappo", "env.view_radius=3")
     assert not paper.env.shield and paper.env.reward == "paper"
     assert list(paper.model.inputs) == ["observation"] and not paper.model.share_params
     assert shared.env.shield and shared.model.share_params and shared.env.reward == "paper"
     assert shared.env.view_radius == 3 and shared.algo.name == "mappo"
     assert list(shared.model.inputs) == ["observation"] and shared.model.prior is None
-    local = cfg_of("recipe=covrl_local", "model.prior_logit=5")
+    local = cfg_of("recipe=local_residual_v1", "model.prior_logit=5")
     assert local.env.shield and local.model.share_params and local.env.reward == "awareness"
     assert local.model.prior == "formation_local" and local.model.prior_logit == 5
     assert local.env.last_move and local.model.no_reversal and local.algo.name == "ippo"
     assert list(local.model.num_cells) == [64, 64] and local.train == paper.train
-    covrl = cfg_of("recipe=covrl", "model.prior_logit=5")  # covrl_local, tree prior, tuned PPO
-    assert covrl.model == {**local.model, "prior": "formation_tree", "critic_state": True}
-    assert covrl.train == {**paper.train, "select_every": 5, "lr": 0.0013, "epochs": 12,
-                           "minibatch_size": 500, "lmbda": 0.81,
-                           "clip_epsilon": 0.235, "value_norm": False}
-    assert {k: v for k, v in covrl.items() if k not in ("recipe", "model", "train")} == {
-        k: v for k, v in local.items() if k not in ("recipe", "model", "train")}
-    wide = cfg_of("recipe=covrl_wide", "model.prior_logit=5")  # covrl_local with 256-256
-    assert (paper.recipe, shared.recipe, covrl.recipe, local.recipe, wide.recipe) == (
-        "paper", "shared", "covrl", "covrl_local", "covrl_wide")
+    tree = cfg_of("recipe=tree_residual_ippo_v1", "model.prior_logit=5")  # tree prior, tuned
+    assert tree.model == {**local.model, "prior": "formation_tree"}
+    assert tree.train == {**paper.train, "select_every": 5, "lr": 0.0013, "epochs": 12,
+                          "minibatch_size": 500, "lmbda": 0.81,
+                          "clip_epsilon": 0.235, "value_norm": False}
+    assert tree.algo.name == "ippo" and tree.recipe_algo == "ippo"
+    mappo = cfg_of("recipe=tree_residual_mappo_v1", "model.prior_logit=5")
+    assert mappo.model == {**tree.model, "critic_state": True} and mappo.train == tree.train
+    assert mappo.algo.name == "mappo" and mappo.recipe_algo == "mappo"
+    assert {k: v for k, v in tree.items() if k not in ("recipe", "model", "train")} == {
+        k: v for k, v in local.items() if k not in ("recipe", "model", "train", "recipe_algo")
+    } | {"recipe_algo": "ippo"}
+    wide = cfg_of("recipe=local_residual_wide_v1", "model.prior_logit=5")  # with 256-256
     assert list(wide.model.num_cells) == [256, 256]
     assert {k: v for k, v in wide.items() if k != "recipe"} == {
         k: (v if k != "model" else {**v, "num_cells": [256, 256]}) for k, v in local.items()
         if k != "recipe"}
-    residual = cfg_of("recipe=residual")
-    assert residual.recipe == "residual" and residual.env.shield and residual.model.share_params
+    residual = cfg_of("recipe=formation_residual_v1")
+    assert residual.env.shield and residual.model.share_params
     assert residual.env.reward == "awareness" and residual.model.prior == "formation"
     assert not residual.model.no_reversal
+    assert [c.recipe for c in (paper, shared, local, tree, mappo, wide, residual)] == [
+        "paper", "shield_shared_v1", "local_residual_v1", "tree_residual_ippo_v1",
+        "tree_residual_mappo_v1", "local_residual_wide_v1", "formation_residual_v1"]
+
+
+def test_recipe_covrl_is_the_current_best_under_its_frozen_name(cfg_of):
+    """The alias resolves to one frozen recipe, and what is recorded is that recipe's name."""
+    covrl, frozen = cfg_of("recipe=covrl"), cfg_of("recipe=tree_residual_mappo_v1")
+    assert covrl == frozen and covrl.recipe == "tree_residual_mappo_v1"
 
 
 def test_tiny_shared_recipe_run_with_views(tmp_path, tiny_cfg):
-    result = train(tiny_cfg("recipe=shared", "env.view_radius=1", "env.coarse_size=3",
-                            "env.reward=team", "model.inputs=[local_view,coarse_view]"), tmp_path)
-    assert result["recipe"] == "shared" and result["config"]["env"]["shield"]
+    result = train(tiny_cfg("recipe=shield_shared_v1", "env.view_radius=1", "env.coarse_size=3",
+                            "model.inputs=[local_view,coarse_view]"), tmp_path)
+    assert result["recipe"] == "shield_shared_v1" and result["config"]["env"]["shield"]
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
 
 @pytest.mark.parametrize("algo", ["ippo", "mappo"])
-def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
-    result = train(tiny_cfg("recipe=covrl", f"algo={algo}"), tmp_path)
-    assert result["recipe"] == "covrl" and result["config"]["model"]["prior"] == "formation_tree"
-    assert result["config"]["model"]["critic_state"]  # what MAPPO's critic reads; IPPO's not
+def test_tiny_tree_residual_recipe_run(algo, tmp_path, tiny_cfg):
+    result = train(tiny_cfg(f"recipe=tree_residual_{algo}_v1"), tmp_path)
+    assert result["recipe"] == f"tree_residual_{algo}_v1"
+    assert result["config"]["model"]["prior"] == "formation_tree"
+    assert result["config"]["model"]["critic_state"] == (algo == "mappo")
     assert "selected_iteration" in result  # checkpoint selection
     assert result["connectivity_score"] == 100.0  # the shield, collision resolution off
 
@@ -189,8 +180,8 @@ def test_tiny_covrl_recipe_run(algo, tmp_path, tiny_cfg):
 def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
     """The maps the model does not read and the actor's input concatenation are no keys of the
     collected batch, and the collector hands out one batch, refilled each iteration."""
-    from covrl.models import make_actor
-    from covrl.train import make_collector, make_train_env
+    from covrl.learning.loop import make_collector, make_train_env
+    from covrl.learning.policy import make_actor
 
     cfg = tiny_cfg()
     env = make_train_env(cfg)
@@ -212,8 +203,8 @@ def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
 def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     """``train.reward_scale`` scales what GAE reads, not the batch's rewards: the logged
     episode reward is each agent's raw eq. (8) summed over its episode, after the update."""
-    from covrl.models import make_critic, make_loss, make_optimizer
-    from covrl.train import episode_metrics, make_collector, ppo_update
+    from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
+    from covrl.learning.loop import episode_metrics, make_collector, ppo_update
 
     cfg = tiny_cfg("train.reward_scale=0.25")
     env = make_train_env(cfg)
@@ -235,16 +226,16 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     assert abs(metrics["episode_reward/mean"]) > 1  # raw: the paper's terms are tens a step
 
 
-@pytest.mark.parametrize("overrides", [("algo=ippo",), ("algo=mappo", "recipe=covrl"),
-                                       ("algo=mappo", "recipe=covrl", "model.critic_state=false")])
+@pytest.mark.parametrize("overrides", [("algo=ippo",), ("recipe=covrl",),
+                                       ("recipe=covrl", "model.critic_state=false")])
 def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(overrides,
                                                                              tiny_cfg):
     """``ppo_update`` gives the estimator the values of the states and next states, which it
     then only reads: the same advantages and targets as TorchRL's estimator calling the critic
     itself, as TorchRL's reference script calls it. The batch holds one episode and three
     steps of each env: an episode ends inside it, and its last next states follow no step."""
-    from covrl.models import make_critic, make_loss, make_optimizer
-    from covrl.train import make_collector, ppo_update
+    from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
+    from covrl.learning.loop import make_collector, ppo_update
 
     cfg = tiny_cfg(*overrides, "train.epochs=1")
     env = make_train_env(cfg)
@@ -280,7 +271,7 @@ def test_minibatches_are_the_replay_buffers_and_each_epoch_covers_every_frame():
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
     from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 
-    from covrl.train import minibatches
+    from covrl.learning.loop import minibatches
 
     frames, size, epochs = 60, 15, 3
     data = TensorDict({"frame": torch.arange(frames),
@@ -306,7 +297,7 @@ def test_minibatches_are_the_replay_buffers_and_each_epoch_covers_every_frame():
 
 
 def test_training_compiles_its_env_under_auto(tiny_cfg):
-    from covrl.train import make_train_env
+    from covrl.learning.loop import make_train_env
 
     assert make_train_env(tiny_cfg("env.compile=auto")).step_compiled
     assert not make_train_env(tiny_cfg("env.compile=false")).step_compiled
@@ -325,8 +316,8 @@ def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     # parameters moved away from their seeded initialisation
     fresh = tiny_cfg(f"algo={algo}", "train.episodes=1")
     torch.manual_seed(fresh.train.seed)
-    from covrl.models import make_actor
-    from covrl.train import make_train_env
+    from covrl.learning.loop import make_train_env
+    from covrl.learning.policy import make_actor
     initial = make_actor(make_train_env(fresh), fresh.model, "cpu").state_dict()
     changed = [not torch.equal(initial[k], v) for k, v in saved["actor"].items()]
     assert any(changed)
@@ -353,51 +344,6 @@ def test_losses_are_finite_in_the_csv_log(tmp_path, tiny_cfg):
         assert all(torch.isfinite(torch.tensor(float(r.split(",")[1]))) for r in rows)
     assert (scalars / "episode_reward" / "agent_0.csv").exists()
     assert (scalars / "connectivity" / "xi.csv").exists()
-
-
-def test_the_entropy_bonus_falls_linearly_to_its_final_value(tiny_cfg):
-    cfg = tiny_cfg("train.episodes=10", "train.num_envs=2", "train.entropy_coef=0.01",
-                   "train.entropy_coef_final=0.0")  # 5 iterations
-    assert [entropy_coef(cfg.train, i) for i in range(5)] == pytest.approx(
-        [0.01, 0.0075, 0.005, 0.0025, 0.0])
-    constant = tiny_cfg("train.entropy_coef=0.02")
-    assert {entropy_coef(constant.train, i) for i in range(5)} == {0.02}
-
-
-def test_the_learning_rate_falls_linearly_to_its_final_value(tiny_cfg):
-    cfg = tiny_cfg("train.episodes=10", "train.num_envs=2", "train.lr=1e-3",
-                   "train.lr_final=2e-4")  # 5 iterations
-    assert [learning_rate(cfg.train, i) for i in range(5)] == pytest.approx(
-        [1e-3, 8e-4, 6e-4, 4e-4, 2e-4])
-    assert {learning_rate(tiny_cfg("train.lr=3e-4").train, i) for i in range(5)} == {3e-4}
-
-
-def test_an_annealed_learning_rate_of_zero_leaves_the_last_update_unmoved(tmp_path, tiny_cfg):
-    """With ``lr_final=0`` the last iteration's Adam steps move no parameter: the checkpoint
-    after the last iteration equals the one before it."""
-    cfg = tiny_cfg("train.episodes=12", "train.lr_final=0.0", "train.checkpoint_every=1")
-    iterations = cfg.train.episodes // cfg.train.num_envs
-    kept = {}
-    real_save = TrainingCheckpoint.save
-
-    def save(self, iteration, frames):
-        real_save(self, iteration, frames)
-        kept[iteration] = {k: v.clone() for k, v in self.actor.state_dict().items()}
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(TrainingCheckpoint, "save", save)
-        train(cfg, tmp_path)
-    before, last = kept[iterations - 1], kept[iterations]
-    assert all(torch.equal(before[k], last[k]) for k in last)
-    assert not all(torch.equal(kept[1][k], before[k]) for k in last)  # earlier ones moved
-
-
-def test_an_annealed_entropy_bonus_is_zero_in_the_last_update(tmp_path, tiny_cfg):
-    train(tiny_cfg("logger=csv", "train.episodes=12", "train.entropy_coef=0.5",
-                   "train.entropy_coef_final=0.0"), tmp_path)
-    rows = (tmp_path / "logs" / "train" / "scalars" / "loss" / "loss_entropy.csv").read_text()
-    first, *_, last = (float(row.split(",")[1]) for row in rows.split())
-    assert first < -0.1 and last == 0.0  # -coef * entropy: log(5) ~ 1.6 at the start
 
 
 def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):
@@ -508,18 +454,6 @@ def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
     assert written["mean_awareness"] == pytest.approx(original["mean_awareness"])
 
 
-def test_an_input_normalised_run_evaluates_again_with_its_statistics(tmp_path, tiny_cfg):
-    """model.input_norm: the norm saw every agent-frame of the run, and the checkpoint's
-    policy, statistics included, scores what the run reported."""
-    result = train(tiny_cfg("recipe=covrl", "algo=mappo", "model.input_norm=true"), tmp_path)
-    policy, run_cfg = policy_from_checkpoint(load_checkpoint(tmp_path / "checkpoints/last.pt"))
-    [norm] = [m for m in policy.modules() if isinstance(m, InputNorm)]
-    assert norm.count == result["frames"] * run_cfg.env.n_agents
-    assert not torch.equal(norm.var, torch.ones_like(norm.var))  # statistics, not the identity's
-    again = evaluate(policy, run_cfg.env, run_cfg.eval, progress=False)
-    assert again["mean_awareness"] == pytest.approx(result["mean_awareness"])
-
-
 def test_a_shared_policy_trained_on_n_runs_on_m(tmp_path, tiny_cfg):
     """Trained with 3 agents, evaluated with 2 and 5 (the CLI: env.n_agents=M)."""
     train(tiny_cfg("model.share_params=true", "env.shield=true"), tmp_path)
@@ -550,14 +484,6 @@ def test_a_per_agent_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cf
         policy_from_checkpoint(saved, env_overrides={"grid_size": [7, 7]})
 
 
-def test_an_indexed_policy_on_another_n_fails_with_the_reason(tmp_path, tiny_cfg):
-    train(tiny_cfg("recipe=shared", "model.agent_index=4"), tmp_path)  # 3 agents, width 4
-    saved = load_checkpoint(tmp_path / "checkpoints/last.pt")
-    policy, _ = policy_from_checkpoint(saved, env_overrides={"n_agents": 4})  # fits
-    with pytest.raises(ValueError, match=r"model.agent_index=4 .*at least n_agents=5"):
-        policy_from_checkpoint(saved, env_overrides={"n_agents": 5})
-
-
 def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):
     """sigma_i and beta_i as lists on the command line (Hydra), through to the results."""
     cfg = tiny_cfg("env.sensing_radius=[1.0,1.5,2.0]", "env.beta=[1.0,0.5,2.0]")
@@ -568,7 +494,7 @@ def test_a_heterogeneous_team_trains_from_the_command_line(tmp_path, tiny_cfg):
 
 
 def test_the_evaluation_counts_only_cells_without_obstacles():
-    from covrl.evaluate import summarise
+    from covrl.evaluation.rollout import summarise
 
     stats = {"z_mean": torch.full((1, 4, 1), 0.5), "z_final": torch.tensor([[[0.0, 0.9, 1.0]]]),
              "revisit_age": torch.tensor([[[9.0, 1.0, 2.0]]]),
@@ -581,44 +507,25 @@ def test_the_evaluation_counts_only_cells_without_obstacles():
     assert result["cells_above_0.9"] == pytest.approx(0.5)
 
 
-def test_a_warm_start_clones_the_controller_before_ppo(tmp_path, tiny_cfg):
-    from covrl import warm_start
-
-    cfg = tiny_cfg("recipe=shared", "train.warm_start=formation", "train.warm_start_episodes=8",
-                   "train.warm_start_epochs=30", "train.lr=0.01", "env.comm_range=3")
-    env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, "cpu")
-    data = warm_start.teacher_rollouts(cfg, actor, "cpu")
-    assert data.shape[0] == 8 * cfg.env.max_steps and ("agents", "action_mask") in data.keys(True)
-    stats = warm_start.clone(actor, cfg, "cpu")
-    # the formation's moves are a function of positions the actor partly sees (its own);
-    # chance agreement with 5 moves is 0.2
-    assert stats["warm_start/agreement"] > 0.5
-    result = train(cfg, tmp_path)  # then PPO, critic only for the first iterations
-    assert result["config"]["train"]["warm_start"] == "formation"
-    with pytest.raises(ValueError, match="train.warm_start"):
-        warm_start.teacher_rollouts(tiny_cfg("train.warm_start=nobody"), actor, "cpu")
-
-
 def test_a_residual_run_starts_as_its_prior_and_first_trains_only_its_critic(tmp_path,
                                                                             tiny_cfg):
-    """recipe=residual: with a bonus no network logit can outweigh, the trained policy scores
-    exactly what the formation sweep scores; and in the first
-    train.warm_start_critic_iterations (5) iterations only the critic learns, so after 2 the
+    """recipe=formation_residual_v1: with a bonus no network logit can outweigh, the trained
+    policy scores exactly what the formation sweep scores; and in the first
+    train.critic_only_iterations (5) iterations only the critic learns, so after 2 the
     actor's weights are still its initial ones."""
-    from covrl.baselines.run import run as run_baseline
-    from covrl.models import make_actor
-    from covrl.train import make_train_env
+    from covrl.cli.baseline import run as run_baseline
+    from covrl.learning.loop import make_train_env
+    from covrl.learning.policy import make_actor
 
-    cfg = tiny_cfg("recipe=residual", "model.prior_logit=1000")
+    cfg = tiny_cfg("recipe=formation_residual_v1", "model.prior_logit=1000")
     result = train(cfg, tmp_path / "residual")
-    assert result["recipe"] == "residual" and result["iterations"] == 2
+    assert result["recipe"] == "formation_residual_v1" and result["iterations"] == 2
     formation = run_baseline(tiny_cfg("baseline=formation", "env.shield=true",
                                       name="baseline"), tmp_path / "formation")
     assert result["mean_awareness"] == pytest.approx(formation["mean_awareness"], abs=1e-6)
     assert result["connectivity_score"] == formation["connectivity_score"] == 100.0
 
-    cfg = tiny_cfg("recipe=residual")  # a bonus of 3: the actor's gradients are not 0
+    cfg = tiny_cfg("recipe=formation_residual_v1")  # a bonus of 3: the actor's gradients are not 0
     train(cfg, tmp_path / "bonus3")
     torch.manual_seed(cfg.train.seed)  # the initial actor, as train_and_evaluate builds it
     initial = make_actor(make_train_env(cfg), cfg.model, "cpu").state_dict()

@@ -6,9 +6,8 @@ other start states than the evaluation's (``eval.seed``), so the score that pick
 is never the score it is reported with.
 
 A residual actor's most likely move is a fixed change of its prior's, and one seed's change
-can help or hurt on nearly every start state at once (``docs/training.md``, "Picking the
-iteration on validation start states"). Scored at the end of the critic-only iterations
-(``train.warm_start_critic_iterations``), the actor is still its prior, so the selected
+can help or hurt on nearly every start state at once. Scored at the end of the critic-only
+iterations (``train.critic_only_iterations``), the actor is still its prior, so the selected
 policy can fall back to it.
 """
 
@@ -16,10 +15,9 @@ from __future__ import annotations
 
 from omegaconf import OmegaConf
 
-from covrl.config import iterations
 from covrl.envs import params
-from covrl.evaluate import make_eval_env, rollout_statistics, summarise
-from covrl.models import RolloutPolicy
+from covrl.evaluation.rollout import make_eval_env, rollout_statistics, summarise
+from covrl.learning.policy import RolloutPolicy
 
 
 class Selection:
@@ -29,8 +27,8 @@ class Selection:
     policy is its last actor. The validation env and policy are compiled where the training
     env is: a run scores them tens of times."""
 
-    def __init__(self, cfg, actor, device, compile: bool):
-        self.every, self.last = cfg.train.select_every, iterations(cfg.train)
+    def __init__(self, cfg, actor, device, last: int, compile: bool):
+        self.every, self.last = cfg.train.select_every, last  # last: the run's iterations
         self.seed, self.actor = cfg.train.select_seed, actor
         self.history: list[tuple[int, float]] = []  # (iteration, validation mean awareness)
         self.best: dict | None = None  # {"iteration", "score", "actor"}: the best so far

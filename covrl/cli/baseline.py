@@ -2,9 +2,9 @@
 policies.
 
 ``covrl-baseline baseline=greedy env.n_agents=6`` writes ``results.json`` (everything
-:func:`covrl.evaluate.evaluate` returns, plus what :func:`covrl.runs.run_once` records) into
-the Hydra run dir, and does nothing if it is already there, so an interrupted multirun can
-simply be started again. The twelve paper configurations for every baseline::
+:func:`covrl.evaluation.rollout.evaluate` returns, plus what :func:`covrl.runs.run_once`
+records) into the Hydra run dir, and does nothing if it is already there, so an interrupted
+multirun can simply be started again. The twelve paper configurations for every baseline::
 
     covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \\
         env.n_agents=2,4,6 env.sensing_radius=5,7 env.comm_range=5,15
@@ -20,9 +20,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from covrl import config as config_module
 from covrl.baselines import BASELINES
-from covrl.config import CONF_DIR, env_kwargs
+from covrl.cli.errors import readable_errors
+from covrl.config import CONF_DIR, validate_run
 from covrl.envs import CoverageEnv
-from covrl.evaluate import evaluate
+from covrl.envs.coverage import env_kwargs
+from covrl.evaluation.rollout import evaluate
 from covrl.runs import run_once, start
 
 
@@ -34,7 +36,7 @@ def make_baseline(cfg: DictConfig, device: str = "cpu"):
         raise ValueError(f"baseline.name={name!r} is not allowed: baseline.name must be one "
                          f"of {tuple(BASELINES)}")
     probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
-    return BASELINES[name](probe, **params)
+    return BASELINES[name].build(probe, **params)
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
@@ -48,7 +50,9 @@ config_module.register()
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="baseline")
+@readable_errors("covrl-baseline")
 def main(cfg: DictConfig) -> None:
+    validate_run(cfg)
     start(cfg)
     run(cfg, Path(HydraConfig.get().runtime.output_dir))
 

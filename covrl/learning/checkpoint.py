@@ -1,0 +1,141 @@
+"""Checkpoints written atomically (temp file + ``os.replace``): a run killed at any moment
+leaves either the previous checkpoint or the new one, never a torn file. Each holds
+:data:`FORMAT`, so a file that is not a covrl checkpoint, is truncated, or was written by a
+version whose checkpoints this one cannot read is refused with its name and the reason."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from covrl.atomic import remove_stale_temporaries, write_atomic
+from covrl.envs import CoverageEnv
+from covrl.envs.coverage import env_kwargs
+from covrl.learning.policy import make_actor
+
+# what a checkpoint holds; raised whenever its keys or their meaning change. 1: the first
+# that says so (the model config names its model; no removed options)
+FORMAT = 1
+KEYS = ("format", "actor", "loss_module", "optimizer", "iteration", "frames", "rng", "env_rng",
+        "selection", "config")
+
+
+class CheckpointError(ValueError):
+    """A file that cannot be read as a checkpoint of this covrl, and why."""
+
+
+def save_checkpoint(path: Path, **payload) -> None:
+    write_atomic(path, lambda tmp: torch.save({"format": FORMAT, **payload}, tmp))
+
+
+def load_checkpoint(path) -> dict:
+    """The checkpoint at ``path``; a :class:`CheckpointError` naming the file and the reason
+    when it is missing, not a checkpoint, truncated, or of another format."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as error:  # torch.load raises what the unpickler or the zip reader does
+        truncated = isinstance(error, RuntimeError) and "central directory" in str(error)
+        what = "is truncated (an interrupted copy?)" if truncated else "is not a covrl checkpoint"
+        raise CheckpointError(f"checkpoint {str(path)!r} {what}: {type(error).__name__}: "
+                              f"{str(error).splitlines()[0] if str(error) else ''}") from error
+    if not isinstance(saved, dict) or "actor" not in saved or "config" not in saved:
+        raise CheckpointError(f"checkpoint {str(path)!r} is not a covrl checkpoint (it holds "
+                              f"{type(saved).__name__}, not the keys {KEYS})")
+    if saved.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {str(path)!r} has format {saved.get('format', 0)}, "
+                              f"this covrl reads format {FORMAT}: it was written by another "
+                              f"version; evaluate it with the revision that wrote it "
+                              f"(results.json's git_revision)")
+    return saved
+
+
+def selected_actor(checkpoint: dict) -> dict:
+    """The actor weights a saved training run stands for: those its checkpoint selection
+    picked (:mod:`covrl.learning.selection`) where it selects, else the last iteration's."""
+    best = (checkpoint.get("selection") or {}).get("best")
+    return best["actor"] if best is not None else checkpoint["actor"]
+
+
+def rng_states() -> dict:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+            "python": random.getstate()}
+
+
+def restore_rng_states(states: dict) -> None:
+    torch.set_rng_state(states["torch"])
+    np.random.set_state(states["numpy"])
+    random.setstate(states["python"])
+
+
+class TrainingCheckpoint:
+    """Everything a training run needs to continue where it stopped: the actor, the loss
+    module (critic, value normalisation), the optimiser, the counters, every RNG state, the
+    env's generator and the checkpoint selection's scores and best weights
+    (:class:`covrl.learning.selection.Selection`), with the resolved config (which rebuilds
+    the actor for evaluation)."""
+
+    def __init__(self, path: Path, cfg, env, actor, loss_module, optim, selection):
+        self.path, self.cfg = Path(path), cfg
+        self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
+        self.selection = selection
+
+    def restore(self, resume: str | None) -> tuple[int, int]:
+        """Load ``resume`` (or this run's own checkpoint, if it left one); returns
+        ``(iteration, frames)``, ``(0, 0)`` when there is nothing to resume. A run killed while
+        it wrote its checkpoint left a temporary file beside it: it is deleted here."""
+        remove_stale_temporaries(self.path)
+        resume = resume or (str(self.path) if self.path.exists() else None)
+        if not resume:
+            return 0, 0
+        saved = load_checkpoint(resume)
+        self.loss_module.load_state_dict(saved["loss_module"])
+        self.optim.load_state_dict(saved["optimizer"])
+        restore_rng_states(saved["rng"])
+        self.env.set_rng_state(saved["env_rng"])
+        self.selection.load_state_dict(saved.get("selection"))
+        return saved["iteration"], saved["frames"]
+
+    def save(self, iteration: int, frames: int) -> None:
+        save_checkpoint(self.path, actor=self.actor.state_dict(),
+                        loss_module=self.loss_module.state_dict(),
+                        optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
+                        rng=rng_states(), env_rng=self.env.rng_state(),
+                        selection=self.selection.state_dict(),
+                        config=OmegaConf.to_container(self.cfg, resolve=True))
+
+
+def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
+    """The saved actor (the selected one where the run selects,
+    :mod:`covrl.learning.selection`), rebuilt from the saved config on ``device``; returns
+    ``(actor, run_cfg)``. ``env_overrides`` (e.g. ``{"n_agents": 6}``) change the env it is
+    built for, and ``run_cfg.env`` with them: a policy trained on N agents run on M. Raises
+    a ``ValueError`` saying why when the saved weights do not fit that env."""
+    cfg = OmegaConf.create(checkpoint["config"])
+    trained = dict(cfg.env)
+    cfg.env = OmegaConf.merge(cfg.env, dict(env_overrides or {}))
+    probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
+    actor = make_actor(probe, cfg.model, device)
+    saved, built = selected_actor(checkpoint), actor.state_dict()
+    misfit = [k for k in built if k not in saved or saved[k].shape != built[k].shape]
+    if misfit:
+        changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})
+                   if trained.get(k) != cfg.env[k]}
+        other_n = cfg.env.n_agents != trained["n_agents"]
+        if other_n and not cfg.model.share_params:
+            why = (f"its actor has one network per agent (model.share_params=false), for "
+                   f"{trained['n_agents']} agents; train with model.share_params=true (as "
+                   f"every recipe but paper does) for weights that do not depend on N")
+        else:
+            why = (f"its weights are shaped for the inputs of the env it was trained on "
+                   f"(model.inputs={list(cfg.model.inputs)}), which these env values change")
+        raise ValueError(f"the checkpoint's policy cannot run with env {changed}: {why} "
+                         f"(mismatched: {misfit[:3]})")
+    actor.load_state_dict(saved)
+    return actor.eval(), cfg
