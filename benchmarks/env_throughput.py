@@ -2,8 +2,8 @@
 
 For each grid, number of agents N and batch size B it times, per step of all B envs:
 
-- ``pure eager`` / ``pure compiled``: :func:`covrl.envs.dynamics.step`, as is and through
-  :func:`~covrl.envs.dynamics.compiled_step` (compilation timed separately);
+- ``pure eager`` / ``pure compiled``: :func:`covrl.envs.step.step`, as is and through
+  :func:`~covrl.envs.step.compiled_step` (compilation timed separately);
 - ``env default`` / ``env eager`` / ``env compiled``: ``CoverageEnv.step`` through TorchRL,
   with the default ``compile="auto"`` / ``compile=False`` / ``compile=True``;
 - ``collector``: the training's collector (:func:`covrl.train.make_collector`) with a random

@@ -2,10 +2,10 @@
 ``recipe=shared`` is its first set-up).
 
 For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a few iterations
-of the training loop (``covrl.train``'s collector, GAE and PPO update, after one warm-up
+of the training loop (``covrl.learning.loop``'s collector, GAE and PPO update, after one warm-up
 iteration) and, in the same run, two floors:
 
-- **env floor**: the training's env alone (``covrl.train.make_train_env``: same B, same
+- **env floor**: the training's env alone (``covrl.learning.loop.make_train_env``: same B, same
   compiled-or-not step, same outputs), stepped as many times with random actions, no policy;
 - **network floor**: the same network passes on random tensors of the same shapes, with no
   TorchRL around them: the actor's forward at every step (B envs), the critic's forward on
@@ -33,7 +33,7 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
-from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
+from covrl.learning.algorithms import StateValues, make_critic, make_loss, make_optimizer
 from covrl.learning.loop import make_collector, make_train_env, ppo_update
 from covrl.learning.models.mlp import OnInputs
 from covrl.learning.policy import RolloutPolicy, make_actor
@@ -42,11 +42,12 @@ from covrl.runs import start
 FLOOR_REPEATS = 3
 
 
-def inner_net(env, module: TensorDictModule) -> tuple[OnInputs, list[torch.Size]]:
+def inner_net(env, module: TensorDictModule) -> tuple[torch.nn.Module, list[torch.Size]]:
     """The network of ``module`` and the per-frame shapes of what it reads (``[N, ...]`` of
     an agent's key, ``[F]`` of the global state)."""
     wrapper = next(m for m in module.modules()
-                   if isinstance(m, TensorDictModule) and isinstance(m.module, OnInputs))
+                   if isinstance(m, TensorDictModule)
+                   and isinstance(m.module, (OnInputs, StateValues)))
     return wrapper.module, [env.observation_spec[k].shape[1:] for k in wrapper.in_keys]
 
 
@@ -69,7 +70,7 @@ def time_training(cfg, iterations: int) -> tuple[float, object, object, object]:
         if i > 0:  # the first iteration compiles, allocates and warms up
             seconds += now - tick
         else:
-            gc.freeze()  # as covrl.train does after its first iteration
+            gc.freeze()  # as covrl.learning.loop does after its first iteration
         tick = now
     collector.shutdown()
     gc.unfreeze()

@@ -29,7 +29,7 @@ def test_defaults_are_the_paper_preset_and_the_greedy_baseline(cfg_of):
 def test_each_baseline_composes_and_builds(name, cfg_of):
     cfg = cfg_of(f"baseline={name}", "env.n_agents=6", name="baseline")
     assert cfg.baseline.name == name and cfg.env.n_agents == 6
-    assert isinstance(make_baseline(cfg), BASELINES[name])
+    assert isinstance(make_baseline(cfg), BASELINES[name].build)
 
 
 @pytest.mark.parametrize("override", ["baseline=spiral", "baseline.gama=0.5",

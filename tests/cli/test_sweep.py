@@ -40,7 +40,7 @@ def test_a_finished_run_is_skipped(tmp_path, tiny_cfg):
 
 
 def test_submitit_sweep_runs_locally_and_a_rerun_skips(tmp_path, tiny_overrides):
-    cmd = [sys.executable, "-m", "covrl.train", "-m", "hydra/launcher=slurm_local",
+    cmd = [sys.executable, "-m", "covrl.cli.train", "-m", "hydra/launcher=slurm_local",
            "train.seed=0,1", f"hydra.sweep.dir={tmp_path}", *tiny_overrides(), "threads=1"]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
     results = sorted(tmp_path.glob("*/results.json"))
@@ -69,7 +69,7 @@ def test_a_trials_dir_name_holds_every_searched_value(cfg_of):
 
 def test_the_training_app_returns_its_objective(tmp_path, tiny_overrides):
     """What the Optuna sweeper maximises: main() returns the run's mean awareness."""
-    cmd = [sys.executable, "-m", "covrl.train", "-m", "experiment=tune",
+    cmd = [sys.executable, "-m", "covrl.cli.train", "-m", "experiment=tune",
            "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={tmp_path}", *tiny_overrides(),
            "train.epochs=1", "threads=1"]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
@@ -84,7 +84,7 @@ def test_a_tuning_search_cut_short_resumes(tmp_path, tiny_overrides):
     """The same command again replays the seeded sampler: the finished trial returns its
     results.json unchanged, and the search goes on with a new one."""
     def search(trials):
-        cmd = [sys.executable, "-m", "covrl.train", "-m", "experiment=tune",
+        cmd = [sys.executable, "-m", "covrl.cli.train", "-m", "experiment=tune",
                f"hydra.sweeper.n_trials={trials}", f"hydra.sweep.dir={tmp_path}",
                *tiny_overrides(), "train.epochs=1", "threads=1"]
         subprocess.run(cmd, check=True, capture_output=True, timeout=300)

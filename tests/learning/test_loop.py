@@ -16,7 +16,6 @@ import torch
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
-from covrl import runs
 from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.params import CoverageParams
@@ -264,7 +263,7 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
 
 
 def test_minibatches_are_the_replay_buffers_and_each_epoch_covers_every_frame():
-    """``covrl.train.minibatches`` draws what TorchRL's replay buffer with
+    """``covrl.learning.loop.minibatches`` draws what TorchRL's replay buffer with
     ``SamplerWithoutReplacement`` drew from the same generator state, rows of every key,
     nested ones included; each epoch holds every frame once."""
     from tensordict import TensorDict
@@ -356,7 +355,7 @@ def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):
 
 def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, tiny_overrides):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "covrl.train", *tiny_overrides(), "train.episodes=400",
+    cmd = [sys.executable, "-m", "covrl.cli.train", *tiny_overrides(), "train.episodes=400",
            "train.checkpoint_every=2", "logger=csv", f"hydra.run.dir={run}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run / "checkpoints" / "last.pt"
@@ -420,7 +419,7 @@ def test_sigterm_ends_a_multirun_after_the_checkpoint(tmp_path, tiny_overrides):
     """A scheduler's TERM stops the whole sweep process, not just its current run: the run
     has its checkpoint, and the sweep's next run never starts."""
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "covrl.train", "-m", *tiny_overrides(), "train.episodes=4000",
+    cmd = [sys.executable, "-m", "covrl.cli.train", "-m", *tiny_overrides(), "train.episodes=4000",
            "train.seed=0,1", "logger=csv", f"hydra.sweep.dir={sweep}",
            "hydra.sweep.subdir=${train.seed}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -444,7 +443,7 @@ def test_evaluate_a_checkpoint_without_retraining(tmp_path, tiny_cfg):
     assert again["mean_awareness"] == pytest.approx(original["mean_awareness"])
     assert again["connectivity_score"] == pytest.approx(original["connectivity_score"])
     out = tmp_path / "re"
-    subprocess.run([sys.executable, "-m", "covrl.evaluate",
+    subprocess.run([sys.executable, "-m", "covrl.cli.evaluate",
                     f"checkpoint={tmp_path / 'checkpoints/last.pt'}", f"output={out}",
                     "eval.gif=false", "eval.episodes=2", "device=cpu", "threads=1",
                     f"hydra.run.dir={tmp_path / 'hydra'}"],
@@ -465,7 +464,7 @@ def test_a_shared_policy_trained_on_n_runs_on_m(tmp_path, tiny_cfg):
         assert len(result["per_episode"]["best_agent"]) == run_cfg.eval.episodes
         assert result["connectivity_score"] == 100.0  # the shield holds at any N
     out = tmp_path / "m4"
-    subprocess.run([sys.executable, "-m", "covrl.evaluate",
+    subprocess.run([sys.executable, "-m", "covrl.cli.evaluate",
                     f"checkpoint={tmp_path / 'checkpoints/last.pt'}", f"output={out}",
                     "env.n_agents=4", "eval.gif=false", "threads=1",
                     f"hydra.run.dir={tmp_path / 'hydra'}"], check=True, capture_output=True)

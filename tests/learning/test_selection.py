@@ -11,7 +11,7 @@ from covrl.envs.coverage import env_kwargs
 from covrl.evaluation.rollout import evaluate, make_eval_env
 from covrl.learning import selection as select
 from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
-from covrl.learning.loop import train
+from covrl.learning.loop import iterations, train
 from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.learning.selection import Selection
 
@@ -20,7 +20,7 @@ def tiny_selection(tiny_cfg, *overrides):
     cfg = tiny_cfg("train.select_every=1", *overrides)
     env = CoverageEnv(num_envs=1, **env_kwargs(cfg.env, compile=False))
     actor = make_actor(env, cfg.model, "cpu")
-    return cfg, actor, Selection(cfg, actor, "cpu", compile=False)
+    return cfg, actor, Selection(cfg, actor, "cpu", iterations(cfg.train), compile=False)
 
 
 def test_the_best_score_keeps_its_weights_and_apply_loads_them(tiny_cfg, monkeypatch):
