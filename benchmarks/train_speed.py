@@ -1,5 +1,6 @@
-"""Training speed against its floors, for the paper recipe and the project's (``recipe=covrl``;
-``recipe=shared`` is its first set-up).
+"""Training speed against its floors, for the paper recipe and the project's best
+(``recipe=covrl``, which is ``tree_residual_mappo_v1``; ``--recipes paper tree_residual_ippo_v1``
+for IPPO's).
 
 For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a few iterations
 of the training loop (``covrl.learning.loop``'s collector, GAE and PPO update, after one warm-up

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Table I again (`make table1`): the six baselines on the twelve configurations, then the
+# Table I again (`make table1`): every baseline on the twelve configurations, then the
 # frozen recipes x the twelve configurations (recipe=paper with IPPO and MAPPO, a recipe that
 # pins its algorithm with that one), one training seed at a time (every cell gets seed 0 before
 # any gets seed 1, so a sweep cut short is still a whole table), then the report. Resumable at
@@ -38,8 +38,9 @@ for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; d
   esac
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
-$bin/covrl-baseline -m baseline=random,lawnmower,greedy,formation,formation_local,formation_tree \
-  env.n_agents=2,4,6 \
+# every registered baseline (covrl.baselines.BASELINES)
+baselines=$($bin/python -c "from covrl.baselines import BASELINES; print(','.join(BASELINES))")
+$bin/covrl-baseline -m baseline="$baselines" env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
 for seed in $seeds; do

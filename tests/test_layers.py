@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent / "covrl"
 # lowest first; a module may import its own layer and those below it, never one above
 LAYERS = (
-    ("covrl", "covrl.atomic", "covrl.metrics"),  # torch-free helpers
+    ("covrl", "covrl.atomic", "covrl.metrics", "covrl.registry"),  # torch-free helpers
     ("covrl.envs",),
     ("covrl.baselines",),
     ("covrl.runs", "covrl.evaluation"),

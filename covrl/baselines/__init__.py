@@ -11,11 +11,11 @@ lists the names (``docs/extending.md``).
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 from dataclasses import dataclass
 
 from omegaconf import MISSING
+
+from covrl.registry import Registry, import_all
 
 
 @dataclass
@@ -25,23 +25,7 @@ class BaselineConfig:
     name: str = MISSING
 
 
-@dataclass(frozen=True)
-class Baseline:
-    build: type
-    schema: type = BaselineConfig
+BASELINES = Registry("baseline", BaselineConfig)
+baseline = BASELINES.register
 
-
-BASELINES: dict[str, Baseline] = {}
-
-
-def baseline(name: str, schema: type = BaselineConfig):
-    """Register the decorated controller class as ``baseline=<name>``, its parameters typed
-    by ``schema``."""
-    def register(cls: type) -> type:
-        BASELINES[name] = Baseline(cls, schema)
-        return cls
-    return register
-
-
-for _module in pkgutil.iter_modules(__path__):
-    importlib.import_module(f"{__name__}.{_module.name}")
+import_all(__name__, __path__)

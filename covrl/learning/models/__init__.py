@@ -10,12 +10,11 @@ inputs (MAPPO's critic). ``docs/extending.md`` walks through adding one.
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
-from collections.abc import Callable
 from dataclasses import dataclass
 
 from omegaconf import MISSING
+
+from covrl.registry import Registry, import_all
 
 
 @dataclass
@@ -33,21 +32,8 @@ class ModelConfig:
     critic_state: bool = MISSING    # MAPPO's critic on the env's global state (algorithms.py)
 
 
-@dataclass(frozen=True)
-class Model:
-    build: Callable
-    schema: type = ModelConfig
-
-
-MODELS: dict[str, Model] = {}
-
-
-def model(name: str, schema: type = ModelConfig):
-    """Register the decorated builder as ``model=<name>``, its config typed by ``schema``."""
-    def register(build: Callable) -> Callable:
-        MODELS[name] = Model(build, schema)
-        return build
-    return register
+MODELS = Registry("model", ModelConfig)
+model = MODELS.register
 
 
 def inputs_of(env, model_cfg) -> tuple[list, list[int], int]:
@@ -74,5 +60,4 @@ def network(env, model_cfg, n_outputs: int, centralized: bool, device):
                                         device)
 
 
-for _module in pkgutil.iter_modules(__path__):
-    importlib.import_module(f"{__name__}.{_module.name}")
+import_all(__name__, __path__)
