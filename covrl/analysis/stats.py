@@ -111,13 +111,16 @@ def bootstrap_estimates(scores: dict, xi: dict, pairs: Sequence[tuple], reps: in
         return np.array([metrics.aggregate_iqm(matrix)])
 
     def state():
+        # rliable's StratifiedBootstrap draws its indices from numpy's global generator, not
+        # from the RandomState it passes on to arch: seed both, or every report differs
+        np.random.seed(SEED)
         return np.random.RandomState(SEED)
 
     with warnings.catch_warnings():  # arch deprecates the RandomState that rliable passes
         warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
         iqm_z = rly.get_interval_estimates(scores, iqm, reps=reps, random_state=state())
         iqm_xi = rly.get_interval_estimates(xi, iqm, reps=reps, random_state=state())
-        np.random.seed(SEED)  # create_performance_profile draws from numpy's global generator
+        state()  # create_performance_profile draws from numpy's global generator only
         profiles = rly.create_performance_profile(scores, TAUS, reps=reps)
         improvement = rly.get_interval_estimates(
             {(x, y): [scores[x], scores[y]] for x, y in pairs},

@@ -48,3 +48,14 @@ def test_the_best_baseline_is_never_a_trained_team(tmp_path, make_run):
     assert stats.best_baseline(methods).baseline == "greedy"
     assert stats.best_baseline(methods, exclude=("greedy",)).baseline == "random"
     assert stats.best_baseline({m: rs for m, rs in methods.items() if m.trained}) is None
+
+
+def test_the_bootstrap_intervals_are_the_same_every_time():
+    pytest.importorskip("rliable")
+    import numpy as np
+
+    x = {"a": np.random.RandomState(1).rand(3, 4), "b": np.random.RandomState(2).rand(3, 4)}
+    first, second = (stats.bootstrap_estimates(x, x, [("a", "b")], reps=50) for _ in range(2))
+    for one, two in zip(first, second, strict=True):
+        for key in one[0]:
+            np.testing.assert_array_equal(one[1][key], two[1][key])
