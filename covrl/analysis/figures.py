@@ -31,8 +31,9 @@ FIG6_CONFIGS = ((2, 5.0, 15.0), (4, 5.0, 15.0), (6, 5.0, 15.0))
 STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
 _TAB20 = colormaps["tab20"].colors
-PALETTE = (*_TAB20[0::2], *_TAB20[1::2])  # the ten strong colours, then their light pairs
-BASELINE_COLOUR = "tab:gray"
+BASELINE_COLOUR = _TAB20[14]  # tab:gray, kept for the baselines
+# the strong colours of tab20, then their light pairs, without the baselines' grey
+PALETTE = tuple(c for c in (*_TAB20[0::2], *_TAB20[1::2]) if c not in _TAB20[14:16])
 
 
 def colours(methods: Iterable[Method | str]) -> dict:
@@ -138,8 +139,11 @@ def fig5_awareness_maps(groups: Groups) -> Figure | None:
 
 def fig6_awareness_over_time(groups: Groups) -> Figure | None:
     """Mean Z of the Table I agent at each step, mean +- 1 std over all evaluation episodes
-    (of all seeds), one panel per configuration of :data:`FIG6_CONFIGS` with results."""
-    panels = [c for c in FIG6_CONFIGS if groups.get(c)]
+    (of all seeds), one panel per configuration of :data:`FIG6_CONFIGS` whose results kept
+    their curves (``awareness_over_time``)."""
+    panels = [c for c in FIG6_CONFIGS if any(run.result.get("awareness_over_time")
+                                             for runs in groups.get(c, {}).values()
+                                             for run in runs)]
     if not panels:
         return None
     fig = Figure(figsize=(4.2 * len(panels), 3.8), layout="constrained")

@@ -238,10 +238,11 @@ def unmatched_note(results: Iterable[dict]) -> str | None:
 
 
 def palette_index(method: Method) -> int | None:
-    """A frozen recipe's method's place in the stable order of every (recipe, algorithm)
-    the recipes allow: the colour it gets in every figure (None for other methods)."""
+    """A frozen recipe's method's place among every (recipe, algorithm) the recipes allow,
+    the latest recipe first (its colour in every figure: the strongest for the newest);
+    None for other methods."""
     if method.custom or not method.trained:
         return None
-    order = [(r.name, a) for r in frozen_recipes() for a in algorithms()
+    order = [(r.name, a) for r in frozen_recipes()[::-1] for a in algorithms()
              if r.algo in (None, a)]
     return order.index((method.recipe, method.algo))

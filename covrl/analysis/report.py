@@ -78,7 +78,8 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, warn=None, gifs: bo
             ("fig5_awareness_maps.png", figures.fig5_awareness_maps,
              "no eval_maps.npz for " + "; ".join(map(fmt_config, figures.FIG5_CONFIGS))),
             ("fig6_awareness_over_time.png", figures.fig6_awareness_over_time,
-             "no results for " + "; ".join(map(fmt_config, figures.FIG6_CONFIGS))))
+             "no awareness curves for "
+             + "; ".join(map(fmt_config, figures.FIG6_CONFIGS))))
     for name, make, missing in made:
         fig = make(groups)
         if fig is None:
