@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from covrl.analysis.recipes import frozen_recipes
+from covrl.metrics import METRICS
 
-KEYS = ("min_awareness", "max_awareness", "mean_awareness", "connectivity_score",
-        "connected_fraction", "cells_above_0.9", "revisit_interval", "collisions",
-        "mean_lambda2", "episode_reward")
+KEYS = tuple(METRICS)  # every registered metric: a new one is in every hand-made run
 
 
 def _recipe_config(recipe: str, algo: str) -> dict:

@@ -1,0 +1,22 @@
+"""The report reads the registries: every registered baseline is a row of its table and every
+registered metric a column, with nothing in the analysis listing their names."""
+
+from covrl.analysis.report import write_report
+from covrl.baselines import BASELINES
+from covrl.metrics import METRICS
+
+
+def test_every_baseline_and_every_metric_shows_up_in_table1(make_run, tmp_path):
+    root = tmp_path / "runs"
+    for k, name in enumerate(sorted(BASELINES)):
+        make_run(root, name, name, mean_awareness=[0.1 + 0.05 * k] * 3)
+    make_run(root, "ippo_s0", "ippo")
+    out = tmp_path / "report"
+    write_report([root], out, log=lambda *a: None, warn=lambda *a: None)
+    full = (out / "table1_full.md").read_text()
+    for name in BASELINES:
+        assert f"| {name} |" in full or f"| {name} " in full, name
+    for name, metric in METRICS.items():
+        assert metric.title in full, name
+    best = max(BASELINES, key=lambda n: sorted(BASELINES).index(n))  # the highest mean Z
+    assert best in (out / "table1.md").read_text()
