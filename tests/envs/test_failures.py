@@ -182,7 +182,7 @@ def test_the_connected_baselines_keep_the_working_agents_connected(name):
     kw = dict(num_envs=4, seed=0, n_agents=4, grid_size=(16, 16), sensing_radius=2.0,
               comm_range=4.0, collision_resolution=False, compile=False)
     env = CoverageEnv(**kw)
-    policy = BASELINES[name](env)
+    policy = BASELINES[name].build(env)
     fail = torch.tensor([[10, -1, -1, -1]]).expand(4, 4)  # the leader (agent 0) fails
     td = env.reset(TensorDict({("agents", "failure_step"): fail}, batch_size=[4]))
     for k in range(60):
