@@ -82,6 +82,26 @@ def score_matrices(groups: Groups, key: str) -> dict:
     return out
 
 
+def baseline_iqms(groups: Groups, key: str) -> dict:
+    """Each baseline with runs in every configuration of :func:`tasks_of`: the IQM over those
+    configurations of its (normalised, for mean awareness) score, one run a configuration, so
+    with no interval; the middle half of the sorted scores, as ``scipy.stats.trim_mean(x,
+    0.25)`` takes it."""
+    tasks = tasks_of(groups)
+    out = {}
+    for method in sorted({m for c in tasks for m in groups[c] if not m.trained}, key=name):
+        if not all(groups[c].get(method) for c in tasks):
+            continue
+        scores = [statistics.fmean(pooled(groups[c][method], key)) for c in tasks]
+        if key == "mean_awareness":  # as score_matrices normalises
+            bounds = [anchors(groups[c])[:2] for c in tasks]
+            scores = [(x - lo) / (hi - lo if hi > lo else 1.0)
+                      for x, (lo, hi) in zip(scores, bounds, strict=True)]
+        cut = int(0.25 * len(scores))
+        out[method] = statistics.fmean(sorted(scores)[cut:len(scores) - cut])
+    return out
+
+
 def families(methods) -> list[str]:
     """The recipe families of ``methods``' frozen methods, in their stable order."""
     ranked = {m.family: m.rank for m in methods if isinstance(m, Method) and m.family}
@@ -297,6 +317,11 @@ def aggregate_markdown(groups: Groups, paper: dict[Config, dict[str, str]], foun
         lines.append(f"| {name(method)} | {scores.shape[0]} × {scores.shape[1]} | "
                      f"{fmt_interval(z_point[method], z_ci[method])} | "
                      f"{fmt_interval(xi_point[method], xi_ci[method], 1)} |")
+    z_alone, xi_alone = (baseline_iqms(groups, k) for k in ("mean_awareness",
+                                                              "connectivity_score"))
+    for method, z in z_alone.items():  # one run a configuration: no interval
+        lines.append(f"| {name(method)}, alone | 1 × {len(tasks_of(groups))} | "
+                     f"{z:.3f} | {xi_alone[method]:.1f} |")
     lines += ["", "## Probability of improvement (normalised mean Z)", "",
               "| X | Y | P(X > Y) |", "|---|---|---|"]
     for pair in p_point:

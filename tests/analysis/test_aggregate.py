@@ -134,3 +134,13 @@ def test_families_are_compared_within_and_with_each_earlier_one_and_the_best_bas
         "tree_residual_ippo_v1 IPPO", "tree_residual_mappo_v1 MAPPO", "shield_shared_v1 IPPO",
         "shield_shared_v1 MAPPO", "paper IPPO", "paper MAPPO")]
     assert len(pairs) == len(set(pairs)) == 3 + 6 + 6
+
+
+def test_a_baseline_alone_gets_its_iqm_over_the_configurations_it_has_runs_in():
+    # greedy: 1 on A ((0.6 - 0.2) / (0.6 - 0.2)), 0.5 on B ((0.5 - 0.3) / (0.7 - 0.3)); random
+    # 0 on both; formation has no run on A, so no IQM. With two scores IQM is their mean.
+    g = groups([0.4, 0.6, 0.8], [0.5, 0.5, 0.5], [0.5, 0.7, 0.3], [0.6, 0.6, 0.6])
+    alone = by_label(aggregate.baseline_iqms(g, "mean_awareness"))
+    assert alone == pytest.approx({"greedy (baseline)": 0.75, "random (baseline)": 0.0})
+    xi = by_label(aggregate.baseline_iqms(g, "connectivity_score"))
+    assert xi == pytest.approx({"greedy (baseline)": 100.0, "random (baseline)": 30.0})
