@@ -1,0 +1,1 @@
+"""covrl-report's layer: reading result files, statistics, tables and figures; no torch."""
