@@ -73,15 +73,27 @@ class Episodes:
 
     ``stats``: the rollout's tensors (``n_clusters [E, T]``, ``alive [E, T, N]``,
     ``collided [E, T, N]``, ``lambda2 [E, T]``, ``reward [E, T, N]``, ``z_mean [E, T, N]``);
-    ``z_final [E, N, M]`` and ``revisit_age [E, N, M]`` over the free cells only; ``best [E]``
-    the Table I agent; ``n_agents`` N.
+    ``z_final [E, N, M]`` and ``revisit_age [E, N, M]`` over the free cells only;
+    ``table1``: :func:`table1_awareness` of the agents still working at the end (of all, if
+    none is), its ``best_agent [E]`` the Table I agent; ``n_agents`` N.
     """
 
     stats: dict
     z_final: object
     revisit_age: object
-    best: object
+    table1: dict
     n_agents: int
+
+    @classmethod
+    def of(cls, stats: dict, z_final, revisit_age, n_agents: int) -> Episodes:
+        end = stats["alive"][:, -1]
+        working = end | ~end.any(-1, keepdim=True)
+        return cls(stats, z_final, revisit_age,
+                   table1_awareness(stats["z_mean"], z_final, working), n_agents)
+
+    @property
+    def best(self):
+        return self.table1["best_agent"]
 
     def of_best(self, per_agent):
         """``per_agent [E, N, ...]`` at each episode's Table I agent: ``[E, ...]``."""
@@ -101,17 +113,10 @@ class Metric:
     higher_is_better: bool = True
 
 
-def _awareness(key: str) -> Callable[[Episodes], object]:
-    def of(e: Episodes):
-        eligible = e.stats["alive"][:, -1] | ~e.stats["alive"][:, -1].any(-1, keepdim=True)
-        return table1_awareness(e.stats["z_mean"], e.z_final, eligible)[key]
-    return of
-
-
 METRICS: dict[str, Metric] = {
-    "min_awareness": Metric("min Z(k_end)", 4, _awareness("min_awareness"), "table1"),
-    "max_awareness": Metric("max Z(k_end)", 4, _awareness("max_awareness"), "table1"),
-    "mean_awareness": Metric("mean Z", 4, _awareness("mean_awareness"), "table1"),
+    "min_awareness": Metric("min Z(k_end)", 4, lambda e: e.table1["min_awareness"], "table1"),
+    "max_awareness": Metric("max Z(k_end)", 4, lambda e: e.table1["max_awareness"], "table1"),
+    "mean_awareness": Metric("mean Z", 4, lambda e: e.table1["mean_awareness"], "table1"),
     "connectivity_score": Metric(  # eq. (9), over the working agents
         "ξ (0–100)", 3, lambda e: connectivity_score(e.stats["n_clusters"], e.n_agents,
                                                      e.stats["alive"].sum(-1)), "table1"),

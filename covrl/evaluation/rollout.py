@@ -19,7 +19,7 @@ from tqdm import tqdm
 from covrl.atomic import write_atomic
 from covrl.envs import CoverageEnv, params, physics
 from covrl.envs.coverage import env_kwargs
-from covrl.metrics import METRICS, Episodes, cluster_fractions, table1_awareness
+from covrl.metrics import METRICS, Episodes, cluster_fractions
 
 
 def make_eval_env(env_cfg, eval_cfg, device="cpu", **overrides) -> CoverageEnv:
@@ -100,11 +100,9 @@ def summarise(stats: dict[str, torch.Tensor], n_agents: int, free: torch.Tensor)
     agent before and after the first failure is added (episodes without one do not count)."""
     z_final, revisit_age = stats["z_final"][..., free], stats["revisit_age"][..., free]
     alive = stats["alive"]  # [E, T, N]
-    working = alive[:, -1] | ~alive[:, -1].any(-1, keepdim=True)
-    best = table1_awareness(stats["z_mean"], z_final, working)["best_agent"]
-    episodes = Episodes(stats, z_final, revisit_age, best, n_agents)
+    episodes = Episodes.of(stats, z_final, revisit_age, n_agents)
     episode = {name: metric.of(episodes) for name, metric in METRICS.items()}
-    episode["best_agent"] = best
+    best = episode["best_agent"] = episodes.best
     rows = torch.arange(len(best))
     best_curve = stats["z_mean"][rows, :, best]  # [E, T], the Table I agent over time
     if not alive.all():
