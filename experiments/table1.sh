@@ -38,8 +38,11 @@ for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; d
   esac
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
-# every registered baseline (covrl.baselines.BASELINES)
-baselines=$($bin/python -c "from covrl.baselines import BASELINES; print(','.join(BASELINES))")
+# every registered baseline (covrl.baselines.BASELINES) but the upper references (the
+# centralised teacher: minutes a decision; score it on its own, covrl-baseline baseline=teacher)
+baselines=$($bin/python -c "from covrl.baselines import BASELINES; print(','.join(BASELINES))" \
+  | tr , '\n' | while read -r b; do grep -q '^upper_reference: true' "covrl/conf/baseline/$b.yaml" \
+  || echo "$b"; done | paste -sd, -)
 $bin/covrl-baseline -m baseline="$baselines" env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"

@@ -51,7 +51,9 @@ class Method:
     name; ``ingredients``: ``((title, text), ...)`` read from the config; ``prior``: the
     hand-written controller whose moves the team takes with PPO's logits added (None: none);
     ``family``: the recipe's family (:class:`covrl.analysis.recipes.Recipe`), whose IPPO and
-    MAPPO are compared with each other.
+    MAPPO are compared with each other; ``reference``: a controller that reads the whole state
+    and plans on the exact model (``upper_reference`` in its config), shown but never the best
+    baseline.
     """
 
     rank: tuple  # the stable display order; compared first
@@ -61,6 +63,7 @@ class Method:
     ingredients: tuple = ()
     prior: str | None = None
     family: str | None = None
+    reference: bool = False  # an upper reference (the centralised teacher): no best baseline
 
     @property
     def trained(self) -> bool:
@@ -77,6 +80,8 @@ class Method:
         """The human-facing name: ``formation_tree + PPO residual (tree_residual_mappo_v1,
         MAPPO)`` where a hand-written controller picks the moves, ``PPO (paper, IPPO)``
         otherwise, ``greedy (baseline)``."""
+        if self.reference:
+            return f"{self.baseline} (centralised teacher, an upper reference)"
         if not self.trained:
             return f"{self.baseline} (baseline)"
         what = f"{self.prior} + PPO residual" if self.prior else "PPO"
@@ -206,7 +211,8 @@ def method_of(result: dict) -> Method:
     config = result["config"]
     if "baseline" in config:
         name = config["baseline"]["name"]
-        return Method((2, name), None, None, baseline=name)
+        return Method((2, name), None, None, baseline=name,
+                      reference=bool(config["baseline"].get("upper_reference", False)))
     algo = config["algo"]["name"]
     recipe = match_recipe(config).recipe
     parts = ingredients(config)

@@ -88,8 +88,10 @@ def episode_sd(runs: Sequence[Run], key: str) -> float:
 
 def best_baseline(methods: dict[Method, list[Run]], exclude: Sequence[str] = ()) -> Method | None:
     """The baseline (less those named in ``exclude``) with the highest mean awareness among
-    ``methods``; a trained team is never one. Ties go to the first in the stable order."""
-    names = [m for m in methods if not m.trained and m.baseline not in exclude]
+    ``methods``; a trained team or an upper reference is never one. Ties go to the first in
+    the stable order."""
+    names = [m for m in methods if not m.trained and not m.reference
+             and m.baseline not in exclude]
     return max(sorted(names), key=lambda m: pooled_mean(methods[m]), default=None)
 
 

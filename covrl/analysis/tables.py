@@ -119,11 +119,15 @@ def legend(methods: Iterable[Method]) -> list[str]:
 
 
 def baselines_line(methods: Iterable[Method]) -> str:
-    names = sorted({m.baseline for m in methods if not m.trained})
-    if not names:
-        return ""
-    return ("Baselines (hand-written controllers of `covrl/baselines/`, nothing learned): "
-            + ", ".join(names) + ".")
+    methods = list(methods)
+    names = sorted({m.baseline for m in methods if not m.trained and not m.reference})
+    references = sorted({m.title for m in methods if m.reference})
+    line = ("Baselines (hand-written controllers of `covrl/baselines/`, nothing learned): "
+            + ", ".join(names) + ".") if names else ""
+    if references:
+        line += (" Upper references (they read the whole state and plan on the exact step; "
+                 "never the best baseline): " + ", ".join(references) + ".")
+    return line.strip()
 
 
 def sweep_time(runs: Sequence[Run]) -> str:

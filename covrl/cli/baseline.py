@@ -29,13 +29,16 @@ from covrl.runs import run_once, start
 
 
 def make_baseline(cfg: DictConfig, device: str = "cpu"):
-    """The controller ``cfg.baseline`` names, built for the env ``cfg.env`` describes."""
+    """The controller ``cfg.baseline`` names, built for the env it is scored in (``cfg.env``
+    with the evaluation's collision rule)."""
     params = OmegaConf.to_container(cfg.baseline, resolve=True)
     name = params.pop("name")
     if name not in BASELINES:
         raise ValueError(f"baseline.name={name!r} is not allowed: baseline.name must be one "
                          f"of {tuple(BASELINES)}")
-    probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
+    # the env it acts in: the evaluation's collision rule (a planning controller simulates it)
+    probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(
+        cfg.env, collision_resolution=cfg.eval.collision_resolution))
     return BASELINES[name].build(probe, **params)
 
 

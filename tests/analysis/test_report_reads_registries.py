@@ -20,3 +20,19 @@ def test_every_baseline_and_every_metric_shows_up_in_table1(make_run, tmp_path):
         assert metric.title in full, name
     best = max(BASELINES, key=lambda n: sorted(BASELINES).index(n))  # the highest mean Z
     assert best in (out / "table1.md").read_text()
+
+
+def test_an_upper_reference_is_shown_but_never_the_best_baseline(make_run, edit_result,
+                                                                   row_cells, tmp_path):
+    root = tmp_path / "runs"
+    make_run(root, "greedy", "greedy", mean_awareness=[0.5] * 3)
+    make_run(root, "random", "random", mean_awareness=[0.1] * 3)
+    teacher = make_run(root, "teacher", "teacher", mean_awareness=[0.9] * 3)
+    edit_result(teacher, lambda r: r["config"]["baseline"].update(upper_reference=True))
+    make_run(root, "ippo_s0", "ippo")
+    out = tmp_path / "report"
+    write_report([root], out, log=lambda *a: None, warn=lambda *a: None)
+    compact = (out / "table1.md").read_text()
+    assert "greedy 0.5000" in compact and "teacher 0.9000" not in compact
+    assert "teacher (centralised teacher, an upper reference)" in (
+        out / "table1_full.md").read_text() + compact

@@ -1,0 +1,152 @@
+"""A centralised rollout teacher: an upper reference, not a decentralised controller.
+
+Rollout in Bertsekas's sense: at every step, for each base controller (``bases``, by default
+``greedy`` and ``formation_tree``), the candidates are the base's own joint move and every
+single-agent change of it (each agent's five moves, the others keeping the base's: ``5 N``
+joint moves, the base's own among them), each continued by that base for ``horizon`` steps
+on the env's exact pure step; the teacher takes the first move of the candidate whose
+continuation keeps the most awareness (the sum over the steps of the Table I agent's mean Z,
+the best agent's own map), among those that keep a connected team connected after the first
+move and that the shield allows. With the continuation run to the episode's end this is at
+least as good as its best base (the cost-improvement property of a deterministic model); a
+truncated horizon trades that guarantee for speed.
+
+It reads the whole state: every agent's position and raw map (``("agents", "awareness")``,
+which the env outputs by default), which agents work, and the shield's mask; it assumes no
+agent fails later than it already has. The look-ahead runs ``len(bases) * horizon`` steps of
+``B * 5 N`` envs per decision, batched over the candidates and the envs, through a second
+``CoverageEnv`` of the same parameters (compiled where the env's ``compile`` rule says so).
+The report shows it as "centralised teacher", an upper reference kept out of the
+best-baseline column (``upper_reference`` in its config).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+from omegaconf import MISSING
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from covrl.baselines import BASELINES, BaselineConfig, baseline
+from covrl.envs import CoverageEnv
+from covrl.envs.coverage import working_agents
+from covrl.envs.params import NEVER, CoverageParams, free_cells
+from covrl.envs.physics import NEVER_FAILS, CoverageState
+from covrl.envs.shield import MASK
+
+ACTION = ("agents", "action")
+
+
+@dataclass
+class TeacherConfig(BaselineConfig):
+    horizon: int = MISSING          # steps each candidate is continued by its base
+    bases: list[str] = MISSING      # the base controllers, by name
+    upper_reference: bool = MISSING  # the report keeps it out of the best-baseline column
+
+
+def state_of(td: TensorDictBase, p: CoverageParams) -> CoverageState:
+    """The simulator state the teacher plans from: positions, raw maps and which agents work,
+    read from the env's tensordict. The last-visit record and the step index, which no
+    awareness depends on, start afresh; an agent that has failed stays failed, the others do
+    not fail."""
+    position, awareness = td.get(("agents", "position")), td.get(("agents", "awareness"))
+    free = free_cells(p, position.device)
+    z_sum = (td.get(("agents", "z")) * free).flatten(2).sum(-1)
+    working = working_agents(td)
+    failure_step = None if bool(working.all()) else torch.where(
+        working, NEVER_FAILS, 0).long()
+    return CoverageState(position, awareness, torch.full_like(awareness, float(NEVER)), z_sum,
+                         torch.zeros(position.shape[0], dtype=torch.long,
+                                     device=position.device), failure_step)
+
+
+def candidates(move: torch.Tensor) -> torch.Tensor:
+    """``move [B, N]`` -> ``[B, 5 N, N]``: for each agent i and move m, ``move`` with agent i's
+    move set to m (candidate ``5 i + m``)."""
+    b, n = move.shape
+    out = move.unsqueeze(1).repeat(1, 5 * n, 1)  # [B, 5N, N]
+    agent = torch.arange(n, device=move.device).repeat_interleave(5)  # [5N]
+    m = torch.arange(5, device=move.device).repeat(n)
+    out[:, torch.arange(5 * n, device=move.device), agent] = m
+    return out
+
+
+@baseline("teacher", TeacherConfig)
+class RolloutTeacher(TensorDictModuleBase):
+    """Reads every agent's position, raw map and Z map (and the shield's mask, where the env
+    has one); writes ``("agents", "action") [B, N]``."""
+
+    def __init__(self, env: CoverageEnv, horizon: int = 30,
+                 bases=("greedy", "formation_tree"), upper_reference: bool = True):
+        super().__init__()
+        if horizon < 1:
+            raise ValueError(f"horizon={horizon!r} is not allowed: horizon must be >= 1")
+        bases = list(bases)
+        unknown = [b for b in bases if b not in BASELINES or b == "teacher"]
+        if not bases or unknown:
+            raise ValueError(f"bases={bases!r} is not allowed: bases must be a non-empty list "
+                             f"of {sorted(set(BASELINES) - {'teacher'})}")
+        self.params, self.device, self.horizon = env.params, env.device, int(horizon)
+        self.bases = [BASELINES[name].build(env) for name in bases]
+        self.in_keys = [("agents", "position"), ("agents", "awareness"), ("agents", "z"),
+                        *([MASK] if self.params.shield else [])]
+        self.out_keys = [ACTION]
+        self._sims: dict[int, CoverageEnv] = {}
+
+    def simulator(self, b: int) -> CoverageEnv:
+        """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters, made once per size."""
+        if b not in self._sims:
+            p = self.params
+            kwargs = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
+            self._sims[b] = CoverageEnv(num_envs=b, device=self.device, maps=("z",), **kwargs)
+        return self._sims[b]
+
+    @torch.no_grad()
+    def scores(self, state: CoverageState, moves: torch.Tensor, base) -> torch.Tensor:
+        """``moves [B, C, N]`` first moves, each continued by ``base``: the summed mean Z of
+        the best agent over the ``horizon`` steps ``[B, C]``, and whether the team is
+        connected after the first move ``[B, C]``."""
+        b, c, n = moves.shape
+        sim = self.simulator(b * c)
+        sim.state = CoverageState(*(None if x is None else x.repeat_interleave(c, 0)
+                                    for x in state))
+        td = TensorDict({ACTION: moves.reshape(b * c, n)}, batch_size=[b * c],
+                        device=self.device)
+        total = torch.zeros(b * c, device=self.device)
+        for t in range(self.horizon):
+            nxt = sim.step(td)["next"]
+            total += nxt.get(("agents", "mean_z"))[..., 0].max(-1).values
+            if t == 0:
+                connected = nxt.get("connected")[:, 0]
+            td = base(nxt)
+        return total.view(b, c), connected.view(b, c)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        state = state_of(td, self.params)
+        was_connected = td.get("connected")[:, 0] if "connected" in td.keys() else None
+        allowed = td.get(MASK, None)
+        best_score, best_move = None, None
+        for base in self.bases:
+            own = base(td.clone()).get(ACTION)  # [B, N]
+            moves = candidates(own)  # [B, C, N]
+            total, connected = self.scores(state, moves, base)
+            ok = connected | (~was_connected.unsqueeze(-1) if was_connected is not None
+                              else torch.ones_like(connected))
+            if allowed is not None:
+                legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(
+                    -1, moves.unsqueeze(-1)).squeeze(-1)
+                ok &= legal.all(-1)
+            total = total.masked_fill(~ok, -float("inf"))
+            score, pick = total.max(-1)
+            move = moves.gather(1, pick.view(-1, 1, 1).expand(-1, 1, moves.shape[-1]))[:, 0]
+            if best_score is None:  # the first base's own move where no candidate is kept
+                best_score, best_move = score, torch.where(
+                    torch.isfinite(score).unsqueeze(-1), move, own)
+            else:
+                better = score > best_score
+                best_score = torch.where(better, score, best_score)
+                best_move = torch.where(better.unsqueeze(-1), move, best_move)
+        return td.set(ACTION, best_move)
