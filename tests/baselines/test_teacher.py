@@ -69,3 +69,17 @@ def test_on_one_base_it_keeps_more_awareness_than_the_base(base):
 def test_bad_parameters_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         RolloutTeacher(CoverageEnv(n_agents=2, **SMALL), **kwargs)
+
+
+def test_a_failed_agent_stays_failed_in_the_plan_and_the_others_stay_connected():
+    env = CoverageEnv(num_envs=2, n_agents=3, seed=1, **SMALL)
+    teacher = RolloutTeacher(env, horizon=3)
+    fail = torch.tensor([[4, -1, -1]]).expand(2, 3)  # the leader fails at step 4
+    td = env.reset(TensorDict({("agents", "failure_step"): fail}, batch_size=[2]))
+    for k in range(12):
+        td = env.step(teacher(td))
+        if k >= 3:
+            state = state_of(td["next"], env.params)
+            assert state.failure_step.tolist() == [[0, -1, -1]] * 2  # failed: never works again
+        td = step_mdp(td)
+    assert td["connected"].all()  # the two working agents, collision resolution off
