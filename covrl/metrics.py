@@ -39,8 +39,7 @@ def connectivity_score(n_clusters, n_agents: int, n_alive=None):
         raise ValueError(f"n_clusters must lie in 1..n_agents={n_agents}; got values in "
                          f"{n_clusters.min().item()}..{n_clusters.max().item()}")
     if n_agents == 1:
-        return n_clusters.new_full(n_clusters.shape[:-1], 100.0, dtype=n_clusters.new_zeros(
-            ()).float().dtype)
+        return n_clusters.new_full(n_clusters.shape[:-1], 100).float()
     weight = n_agents - n_clusters.new_tensor(range(1, n_agents + 1)).float()
     percent = 100.0 * cluster_fractions(n_clusters, n_agents)
     return (percent * weight).sum(-1) / (n_agents - 1)

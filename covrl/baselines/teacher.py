@@ -105,7 +105,8 @@ class RolloutTeacher(TensorDictModuleBase):
         return self._sims[b]
 
     @torch.no_grad()
-    def scores(self, state: CoverageState, moves: torch.Tensor, base) -> torch.Tensor:
+    def scores(self, state: CoverageState, moves: torch.Tensor, base
+               ) -> tuple[torch.Tensor, torch.Tensor]:
         """``moves [B, C, N]`` first moves, each continued by ``base``: the summed mean Z of
         the best agent over the ``horizon`` steps ``[B, C]``, and whether the team is
         connected after the first move ``[B, C]``."""
@@ -126,15 +127,14 @@ class RolloutTeacher(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         state = state_of(td, self.params)
-        was_connected = td.get("connected")[:, 0] if "connected" in td.keys() else None
+        was_connected = td.get("connected")[:, 0]  # [B]: a split team may stay split
         allowed = td.get(MASK, None)
         best_score, best_move = None, None
         for base in self.bases:
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
             total, connected = self.scores(state, moves, base)
-            ok = connected | (~was_connected.unsqueeze(-1) if was_connected is not None
-                              else torch.ones_like(connected))
+            ok = connected | ~was_connected.unsqueeze(-1)
             if allowed is not None:
                 legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(
                     -1, moves.unsqueeze(-1)).squeeze(-1)
