@@ -81,14 +81,20 @@ class GreedyBaseline(TensorDictModuleBase):
         cells = torch.arange(self.width * self.height, device=env.device)
         self.register_buffer("cell_xy", torch.stack((cells % self.width,
                                                      cells // self.width), -1), persistent=False)
+        # gamma ** d for every distance d a grid has, so a score is one look-up, not a power
+        self.register_buffer("discount", self.gamma ** torch.arange(
+            self.width + self.height, device=env.device).float(), persistent=False)
         self.register_buffer("actions", torch.arange(5, device=env.device), persistent=False)
         self.register_buffer("free", free_cells(env.params, env.device),
                              persistent=False)  # no obstacle
 
     def targets(self, position: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Best cell ``(x, y)`` of each agent ``[B, N, 2]`` from its map ``z [B, N, M]``."""
-        distance = (self.cell_xy - position.unsqueeze(-2)).abs().sum(-1)  # [B, N, M]
-        score = (1.0 - z) * self.gamma ** distance.float()
+        # |dx| + |dy| as the sum of a column and a row term: [B, N, H, W] in one addition
+        dx = (self.cell_xy[:self.width, 0] - position[..., :1]).abs()  # [B, N, W]
+        dy = (self.cell_xy[::self.width, 1] - position[..., 1:]).abs()  # [B, N, H]
+        distance = (dy.unsqueeze(-1) + dx.unsqueeze(-2)).flatten(-2)  # [B, N, M]
+        score = (1.0 - z) * self.discount[distance]
         score = score.masked_fill(~self.free.flatten(), -1.0)  # never aim at an obstacle
         return self.cell_xy[score.argmax(-1)]
 
