@@ -93,6 +93,11 @@ class TrainConfig:
     checkpoint_every: int = MISSING
     resume: str | None = MISSING
     critic_only_iterations: int = MISSING
+    dagger_iterations: int = MISSING
+    dagger_beta: float = MISSING
+    dagger_epochs: int = MISSING
+    teacher_horizon: int = MISSING
+    teacher_bases: list[str] = MISSING
 
 
 @dataclass
@@ -207,9 +212,16 @@ def validate(cfg) -> None:
              "a non-empty list of the env's agent keys")
     _require(cfg.model.prior is None or cfg.model.prior in BASELINES, "model.prior",
              cfg.model.prior, f"null or one of {sorted(BASELINES)}")
-    for key in ("episodes", "num_envs", "epochs", "minibatch_size", "checkpoint_every"):
+    for key in ("num_envs", "epochs", "minibatch_size", "checkpoint_every", "dagger_epochs",
+                "teacher_horizon"):
         _require(t[key] >= 1, f"train.{key}", t[key], ">= 1")
-    for key in ("critic_coef", "critic_only_iterations"):
+    _require(t.episodes >= (0 if t.dagger_iterations else 1), "train.episodes", t.episodes,
+             ">= 1 (>= 0 with train.dagger_iterations: DAgger alone)")
+    _require(0 <= t.dagger_beta <= 1, "train.dagger_beta", t.dagger_beta, "in [0, 1]")
+    bases = sorted(set(BASELINES) - {"teacher"})
+    _require(len(t.teacher_bases) >= 1 and set(t.teacher_bases) <= set(bases),
+             "train.teacher_bases", list(t.teacher_bases), f"a non-empty list of {bases}")
+    for key in ("critic_coef", "critic_only_iterations", "dagger_iterations"):
         _require(t[key] >= 0, f"train.{key}", t[key], ">= 0")
     _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
              f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "

@@ -35,9 +35,13 @@ def test_the_yaml_folders_hold_only_registered_names():
         assert {p.stem for p in (Path(CONF_DIR) / group).glob("*.yaml")} == set(registry), group
 
 
+# the env outputs a model reads beyond the paper's (a model's YAML cannot set env keys)
+ENV_FOR = {"gnn": ("env.view_radius=1", "env.coarse_size=3")}
+
+
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_every_model_builds_an_actor_from_its_yaml(name, tiny_cfg):
-    cfg = tiny_cfg(f"model={name}")
+    cfg = tiny_cfg(f"model={name}", *ENV_FOR.get(name, ()))
     assert cfg.model.name == name
     env = CoverageEnv(num_envs=2, **env_kwargs(cfg.env))
     td = make_actor(env, cfg.model, "cpu")(env.reset())

@@ -64,6 +64,7 @@ class Method:
     prior: str | None = None
     family: str | None = None
     reference: bool = False  # an upper reference (the centralised teacher): no best baseline
+    learner: str = "PPO"  # how the team learned: PPO, DAgger (imitation) or DAgger + PPO
 
     @property
     def trained(self) -> bool:
@@ -84,7 +85,7 @@ class Method:
             return f"{self.baseline} (centralised teacher, an upper reference)"
         if not self.trained:
             return f"{self.baseline} (baseline)"
-        what = f"{self.prior} + PPO residual" if self.prior else "PPO"
+        what = f"{self.prior} + {self.learner} residual" if self.prior else self.learner
         return f"{what} ({self.recipe}, {self.algo.upper()})"
 
     @property
@@ -172,9 +173,25 @@ def _cells(value) -> str:
     return "-".join(map(str, value)) if isinstance(value, list | tuple) else str(value)
 
 
+def learner(config: dict) -> str:
+    """``PPO``, ``DAgger`` (imitation of the centralised teacher alone) or ``DAgger + PPO``."""
+    train = config.get("train", {})
+    if not train.get("dagger_iterations"):
+        return "PPO"
+    return "DAgger + PPO" if train.get("episodes") else "DAgger"
+
+
+def _network(model: dict) -> str:
+    """``256-256`` (an MLP's hidden layers), ``gnn: 2 rounds of messages, 128 wide, head 128``."""
+    cells = _cells(model.get("num_cells", base_sections()["model"]["num_cells"]))
+    if model.get("name", "mlp") != "gnn":
+        return cells
+    return f"gnn: {model['rounds']} rounds of messages, {model['hidden']} wide, head {cells}"
+
+
 def ingredients(config: dict) -> tuple[tuple[str, str], ...]:
     """What a trained team is made of, from its config: ``((title, text), ...)``."""
-    env, model = config.get("env", {}), config.get("model", {})
+    env, model, train = config.get("env", {}), config.get("model", {}), config.get("train", {})
     algo = config["algo"]["name"]
     prior = model.get("prior")
     logit = model.get("prior_logit", base_sections()["model"].get("prior_logit"))
@@ -188,7 +205,9 @@ def ingredients(config: dict) -> tuple[tuple[str, str], ...]:
             ("shared parameters", "yes" if model.get("share_params") else "no"),
             ("critic input", critic),
             ("reward", str(env.get("reward", base_sections()["env"]["reward"]))),
-            ("network", _cells(model.get("num_cells", base_sections()["model"]["num_cells"]))))
+            ("network", _network(model)),
+            ("teacher", f"imitates the centralised teacher ({train['dagger_iterations']} DAgger "
+             f"rounds), which only labels" if train.get("dagger_iterations") else "none"))
 
 
 @cache
@@ -218,10 +237,12 @@ def method_of(result: dict) -> Method:
     parts = ingredients(config)
     prior = (config.get("model") or {}).get("prior")
     if recipe is None:  # custom runs of one algorithm and ingredients are one group
-        return Method((1, parts, algo), CUSTOM, algo, ingredients=parts, prior=prior)
+        return Method((1, parts, algo), CUSTOM, algo, ingredients=parts, prior=prior,
+                      learner=learner(config))
     family = _family()[recipe]
     rank = (0, _recipe_rank()[family], algorithms().index(algo) if algo in algorithms() else 99)
-    return Method(rank, recipe, algo, ingredients=parts, prior=prior, family=family)
+    return Method(rank, recipe, algo, ingredients=parts, prior=prior, family=family,
+                  learner=learner(config))
 
 
 def unmatched_note(results: Iterable[dict]) -> str | None:

@@ -3,7 +3,8 @@
 A recipe is the base config (``conf/config.yaml``'s choices of ``env``, ``model`` and
 ``train``, and an ``algo``) with the recipe's YAML merged on top, after the sibling recipes its
 ``defaults:`` names; ``override /algo: X`` there pins the algorithm (the key ``recipe_algo``
-says the same). Only OmegaConf is needed, so the report can compose them without torch.
+says the same), and ``override /model: X`` swaps the network for ``conf/model/X.yaml``. Only
+OmegaConf is needed, so the report can compose them without torch.
 
 An alias (``covrl.yaml``: nothing but a ``defaults:`` entry) is not a recipe of its own: results
 record the frozen name it resolves to.
@@ -100,10 +101,14 @@ def _compose(name: str) -> tuple[dict, str | None, list[str]]:
             parents.append(entry)
         else:
             (key, value), = entry.items()
-            if key.removeprefix("override ").strip("/") != "algo":
+            group = key.removeprefix("override ").strip("/")
+            if group == "model":  # another network: its YAML is the recipe's model section
+                merged = OmegaConf.merge(merged, {"model": _group_yaml("model", value)})
+            elif group == "algo":
+                algo = value
+            else:
                 raise ValueError(f"recipe {name}: defaults entry {entry} is not a sibling "
-                                 "recipe or an algo override")
-            algo = value
+                                 "recipe, an algo override or a model override")
     return OmegaConf.to_container(merged), algo, parents
 
 

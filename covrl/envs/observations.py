@@ -58,7 +58,8 @@ def outputs(state: CoverageState, g: Graph, p: CoverageParams) -> dict[str, torc
         out["action_mask"] = shield.action_mask(state.position, p.width, p.height, p.comm_d2,
                                                 working, p.link_moves)
     if p.view_radius:
-        out["local_view"] = views.local_view(state.position, z, g.adjacency, p.view_radius)
+        out["local_view"] = views.local_view(state.position, z, g.adjacency, p.view_radius,
+                                            free_cells(p, z.device))
     if p.coarse_size:
         out["coarse_view"] = views.coarse_view(state.position, z, g.adjacency, p.coarse_size)
     return out

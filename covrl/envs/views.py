@@ -13,7 +13,7 @@ import torch.nn.functional as F
 
 from covrl.envs.grid import pairwise_offset
 
-LOCAL_CHANNELS = ("z", "outside", "mates")  # local_view channels
+LOCAL_CHANNELS = ("z", "blocked", "mates")  # local_view channels
 COARSE_CHANNELS = ("z", "self", "mates")  # coarse_view channels
 
 
@@ -25,10 +25,11 @@ def _window_offsets(radius: int, device) -> torch.Tensor:
 
 
 def local_view(position: torch.Tensor, z: torch.Tensor, adjacency: torch.Tensor,
-               radius: int) -> torch.Tensor:
+               radius: int, free: torch.Tensor | None = None) -> torch.Tensor:
     """The ``(2r+1) x (2r+1)`` window centred on each agent, ``[B, N, 3, 2r+1, 2r+1]``:
-    its own Z (0 outside D), 1 where the window leaves D, and the number of linked team-mates
-    on each cell. Row ``radius + dy``, column ``radius + dx`` is the cell ``q_i + (dx, dy)``.
+    its own Z (0 outside D), 1 where no agent may stand (outside D, or an obstacle of
+    ``free [H, W]``, the map every agent carries), and the number of linked team-mates on
+    each cell. Row ``radius + dy``, column ``radius + dx`` is the cell ``q_i + (dx, dy)``.
 
     ``position [B, N, 2]``, ``z [B, N, H, W]``, ``adjacency [B, N, N]`` (links, no diagonal).
     """
@@ -38,13 +39,14 @@ def local_view(position: torch.Tensor, z: torch.Tensor, adjacency: torch.Tensor,
     inside = ((cells >= 0) & (cells < torch.tensor((w, h), device=z.device))).all(-1)
     flat = (cells[..., 1].clamp(0, h - 1) * w + cells[..., 0].clamp(0, w - 1))
     seen = z.flatten(2).gather(2, flat) * inside  # [B, N, K]
+    blocked = ~inside if free is None else ~(inside & free.flatten()[flat])
 
     delta = pairwise_offset(position)
     in_window = adjacency & (delta.abs() <= radius).all(-1)
     index = (delta[..., 1] + radius) * side + delta[..., 0] + radius
     mates = torch.zeros(b, n, side * side, device=z.device, dtype=z.dtype)
     mates.scatter_add_(2, index.clamp(0, side * side - 1), in_window.to(z.dtype))
-    return torch.stack((seen, (~inside).to(z.dtype), mates), 2).unflatten(-1, (side, side))
+    return torch.stack((seen, blocked.to(z.dtype), mates), 2).unflatten(-1, (side, side))
 
 
 def coarse_view(position: torch.Tensor, z: torch.Tensor, adjacency: torch.Tensor,

@@ -30,6 +30,7 @@ from covrl.learning.algorithms import (
     make_optimizer,
 )
 from covrl.learning.checkpoint import TrainingCheckpoint
+from covrl.learning.imitation import dagger
 from covrl.learning.interrupt import StopRequest
 from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.learning.selection import Selection
@@ -40,16 +41,17 @@ LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
 
 
-def make_train_env(cfg) -> CoverageEnv:
+def make_train_env(cfg, maps=()) -> CoverageEnv:
     """The training env, with no transforms (each costs a pass over the step's tensordict at
     every step): the maps the model does not read are not written (the logs read ``mean_z``),
     the episode reward is summed from the batch and the reward scaled for GAE in
     :func:`ppo_update`. ``env.compile=auto`` compiles the step at any batch size here: a
     training run steps the same shape ``episodes * max_steps / num_envs`` times (25,000 for
-    the paper), so the seconds of compiling always pay."""
+    the paper), so the seconds of compiling always pay. ``maps``: more maps to output (DAgger's
+    teacher reads ``z`` and ``awareness``)."""
     compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
     return CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
-                       maps=[k for k in MAPS if k in cfg.model.inputs],
+                       maps=[k for k in MAPS if k in cfg.model.inputs or k in maps],
                        global_state=critic_reads_state(cfg.model, cfg.algo),
                        **env_kwargs(cfg.env, compile=compile_choice))
 
@@ -179,6 +181,11 @@ def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, fra
                     conn=f"{metrics['connectivity/fraction_connected']:.2f}")
 
 
+def dagger_episodes(train_cfg) -> int:
+    """A run's DAgger episodes: one in each of ``train.num_envs`` envs a round."""
+    return train_cfg.dagger_iterations * train_cfg.num_envs
+
+
 def iterations(train_cfg) -> int:
     """A run's PPO iterations: each collects one episode in each of ``train.num_envs`` envs."""
     return train_cfg.episodes // train_cfg.num_envs
@@ -209,9 +216,14 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                                     actor, loss_module, optim, selection)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
+    imitation = {}
+    if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
+        frames, imitation = dagger(make_train_env(cfg, maps=("z", "awareness")), actor,
+                                   cfg.train, logger)
+        checkpoint.save(iteration, frames)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
-    total_frames = cfg.train.episodes * cfg.env.max_steps
+    total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
     collector = make_collector(env, policy, frames_per_batch,
                                max(total_frames - frames, frames_per_batch), device)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
@@ -258,5 +270,6 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     selection.apply()  # the selected actor, where the run selects one
     # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
     result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
-    return {**result, **selection.summary(), "recipe": cfg.recipe, "frames": frames,
-            "iterations": iteration}
+    return {**result, **selection.summary(), **imitation, "recipe": cfg.recipe,
+            "frames": frames, "iterations": iteration,
+            "dagger_episodes": dagger_episodes(cfg.train)}

@@ -74,7 +74,7 @@ def test_labels_titles_and_ingredients_come_from_the_config(recipe_config):
     assert parts == {"hand-written prior": "formation_tree picks the moves (PPO adds logits "
                                            "to +3 on its move)",
                      "shield": "yes", "shared parameters": "yes", "critic input": "global state",
-                     "reward": "awareness", "network": "64-64"}
+                     "reward": "awareness", "network": "64-64", "teacher": "none"}
     paper = method_of({"config": recipe_config("paper", "ippo")})
     assert paper.title == "PPO (paper, IPPO)"
     assert dict(paper.ingredients)["critic input"] == "own inputs"
@@ -87,6 +87,20 @@ def test_labels_titles_and_ingredients_come_from_the_config(recipe_config):
     custom["train"]["epochs"] = 9
     custom = method_of({"config": custom})
     assert custom.custom and custom.label == "custom IPPO" and custom.ingredients
+
+
+def test_a_student_is_labelled_by_how_it_learned_and_its_network(recipe_config):
+    config = recipe_config("shield_shared_v1", "ippo")
+    config["model"].update(name="gnn", rounds=2, hidden=128, num_cells=[128])
+    config["train"].update(dagger_iterations=6, episodes=0)
+    student = method_of({"config": config})
+    assert student.custom and student.title == "DAgger (custom, IPPO)"
+    parts = dict(student.ingredients)
+    assert parts["network"] == "gnn: 2 rounds of messages, 128 wide, head 128"
+    assert parts["teacher"].startswith("imitates the centralised teacher (6 DAgger rounds)")
+    assert parts["hand-written prior"] == "none"
+    config["train"]["episodes"] = 100
+    assert method_of({"config": config}).title == "DAgger + PPO (custom, IPPO)"
 
 
 def test_unmatched_runs_are_counted_with_their_first_differing_key(recipe_config):

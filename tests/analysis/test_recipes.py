@@ -10,8 +10,8 @@ def by_name():
 def test_every_frozen_recipe_is_composed_in_the_order_each_builds_on_the_last():
     names = [r.name for r in recipes.frozen_recipes()]
     assert names == ["paper", "shield_shared_v1", "formation_residual_v1",
-                     "local_residual_wide_v1", "local_residual_v1", "tree_residual_ippo_v1",
-                     "tree_residual_mappo_v1"]  # covrl.yaml is an alias, not a recipe
+                     "local_residual_wide_v1", "local_residual_v1", "student_dagger_v1",
+                     "tree_residual_ippo_v1", "tree_residual_mappo_v1"]  # covrl.yaml: an alias
     assert recipes.algorithms() == ("ippo", "mappo")
 
 
@@ -27,6 +27,14 @@ def test_a_recipe_is_its_siblings_then_itself_on_the_base_config():
     assert tree.sections["model"]["critic_state"] is True
     assert tree.sections["train"]["lr"] == 0.0013
     assert tree.sections["env"]["h_A"] == recipes.base_sections()["env"]["h_A"]
+
+
+def test_a_model_override_makes_the_recipes_model_section_that_model():
+    student = by_name()["student_dagger_v1"]
+    model = student.sections["model"]
+    assert (model["name"], model["rounds"], model["prior"]) == ("gnn", 2, None)
+    assert model["inputs"] == ["local_view", "coarse_view", "position", "alive"]
+    assert student.sections["train"]["dagger_iterations"] == 6 and student.algo is None
 
 
 def test_algo_pins_and_families():

@@ -28,7 +28,8 @@ def test_the_compact_table_leads_with_paper_best_baseline_and_each_method(sweep,
     assert row_cells(table, "| 6 | 7 | 5 |") == ["6", "7", "5", "**0.746 / 31.9**", "—", "—", "—"]
     legend = table.split("## What each method is")[1]
     assert row_cells(legend, "| paper IPPO |") == [
-        "paper IPPO", "PPO (paper, IPPO)", "none", "no", "no", "own inputs", "paper", "256-256"]
+        "paper IPPO", "PPO (paper, IPPO)", "none", "no", "no", "own inputs", "paper", "256-256",
+        "none"]
     assert "Baselines (hand-written controllers of `covrl/baselines/`, nothing learned): " \
         "greedy." in legend
     assert "[table1_full.md](table1_full.md)" in table and "Stallworth IV" in table

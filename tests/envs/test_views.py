@@ -31,6 +31,18 @@ def test_local_view_window_outside_flag_and_linked_mates():
     assert view[1, 0, 1, 1].item() == pytest.approx(0.06)  # its own cell (1, 1)
 
 
+def test_local_view_marks_obstacles_as_blocked_like_the_outside():
+    z = torch.zeros(1, 1, 4, 5)
+    free = torch.ones(4, 5, dtype=torch.bool)
+    free[1, 2] = False  # the cell (2, 1), right of the agent
+    view = local_view(pos((1, 1)), z, torch.zeros(1, 1, 1, dtype=torch.bool), radius=1,
+                      free=free)[0, 0]
+    assert view[1].tolist() == [[0, 0, 0], [0, 0, 1], [0, 0, 0]]
+    view = local_view(pos((0, 1)), z, torch.zeros(1, 1, 1, dtype=torch.bool), radius=1,
+                      free=free)[0, 0]
+    assert view[1].tolist() == [[1, 0, 0], [1, 0, 0], [1, 0, 0]]  # (2, 1) is out of reach
+
+
 def test_coarse_view_pools_marks_own_block_and_counts_mates():
     z = torch.zeros(1, 2, 4, 6)
     z[0, 0, :2, :3] = 1.0  # agent 0 knows the lower-left block fully

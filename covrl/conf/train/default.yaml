@@ -22,3 +22,9 @@ select_seed: 3000         # their seed, distinct from eval.seed
 checkpoint_every: 5       # iterations between checkpoints (also one at the end and on Ctrl-C)
 resume: null              # path of a checkpoint to continue from
 critic_only_iterations: 5 # with model.prior: the first iterations train the critic only (the actor is its prior)
+# DAgger before PPO (covrl/learning/imitation.py): each round one episode in each of num_envs envs, every state labelled by the centralised teacher
+dagger_iterations: 0      # rounds; 0: no imitation
+dagger_beta: 0.5          # round k: the teacher drives a step with chance dagger_beta ** k (round 0: its demonstrations)
+dagger_epochs: 4          # passes over all labelled states after each round
+teacher_horizon: 30       # the teacher's look-ahead, steps (baseline=teacher's horizon)
+teacher_bases: [greedy, formation_tree]  # the controllers it improves on (baseline=teacher's bases)

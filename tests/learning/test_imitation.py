@@ -1,0 +1,103 @@
+"""DAgger: who drives, what is kept, what is learned, and what a run counts."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase
+
+from covrl.envs import CoverageEnv
+from covrl.envs.grid import HOLD
+from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round
+from covrl.learning.loop import train
+from covrl.learning.policy import ACTION, RolloutPolicy, make_actor
+
+VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=3.0, view_radius=2,
+             coarse_size=4, shield=True, collision_resolution=False, max_steps=6,
+             compile=False)
+GNN = ("model=gnn", "model.hidden=16", "model.num_cells=[16]")
+
+
+class Holds(TensorDictModuleBase):
+    """A stand-in teacher: every agent holds."""
+
+    in_keys, out_keys = [("agents", "position")], [ACTION]
+
+    def forward(self, td):
+        return td.set(ACTION, torch.full(td.get(("agents", "position")).shape[:-1], HOLD))
+
+
+def student(cfg_of, env):
+    torch.manual_seed(0)
+    return make_actor(env, cfg_of(*GNN).model, "cpu")
+
+
+@pytest.mark.parametrize("beta", [0.0, 1.0])
+def test_the_teacher_drives_with_chance_beta_and_labels_every_state(beta, cfg_of):
+    env = CoverageEnv(num_envs=3, n_agents=3, seed=0, **VIEWS)
+    actor = student(cfg_of, env)
+    keys = [*actor.in_keys, ("agents", "alive")]
+    data, metrics = labelled_round(env, RolloutPolicy(actor), Holds(), beta, keys)
+    assert data.shape == (3 * 6,) and (data[LABEL] == HOLD).all()
+    assert set(data.keys(True, True)) == {*keys, LABEL}
+    position = data["agents", "position"].view(3, 6, 3, 2)
+    stood_still = (position == position[:, :1]).all()
+    assert bool(stood_still) == (beta == 1.0)  # the student moves (it is untrained)
+    assert 0 <= metrics["dagger/agreement"] < 1 and metrics["dagger/teacher_seconds_per_state"] > 0
+
+
+def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents():
+    class Zeros(TensorDictModuleBase):
+        in_keys, out_keys = [LABEL], [("agents", "logits")]
+
+        def forward(self, td):
+            return td.set(("agents", "logits"), torch.zeros(1, 2, 5, requires_grad=True))
+
+    mask = torch.tensor([[[True, True, False, False, True], [True] * 5]])
+    batch = TensorDict({LABEL: torch.tensor([[4, 0]]), ("agents", "action_mask"): mask,
+                        ("agents", "alive"): torch.tensor([[[True], [True]]])}, [1])
+    # uniform over the allowed moves: log 3 for agent 0, log 5 for agent 1
+    assert imitation_loss([Zeros()], batch).item() == pytest.approx((math.log(3) + math.log(5)) / 2)
+    batch["agents", "alive"][0, 1] = False  # a failed agent is not imitated
+    assert imitation_loss([Zeros()], batch).item() == pytest.approx(math.log(3))
+
+
+def test_fitting_learns_the_labels(cfg_of):
+    env = CoverageEnv(num_envs=4, n_agents=2, seed=0, **VIEWS)
+    actor = student(cfg_of, env)
+    keys = [*actor.in_keys, ("agents", "alive")]
+    data, _ = labelled_round(env, RolloutPolicy(actor), Holds(), 1.0, keys)
+    train_cfg = cfg_of("train.dagger_epochs=30", "train.minibatch_size=8").train
+    optim = torch.optim.Adam(actor.parameters(), lr=1e-2)
+    before = imitation_loss(actor, data).item()
+    fit(actor, optim, data, train_cfg)
+    assert imitation_loss(actor, data).item() < before / 10
+    with torch.no_grad():
+        chosen = actor[0](data.copy())["agents", "logits"].argmax(-1)
+    assert (chosen == HOLD).all()
+
+
+def test_a_dagger_run_counts_its_episodes_and_labelled_states(tmp_path, tiny_cfg):
+    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=2", "train.teacher_horizon=2",
+                   "train.teacher_bases=[greedy]", "train.episodes=4")
+    result = train(cfg, tmp_path)
+    dagger = 2 * cfg.train.num_envs
+    assert result["dagger_episodes"] == dagger and result["labelled_states"] == dagger * 12
+    assert result["frames"] == (dagger + 4) * 12  # demonstrations count as env steps
+    assert result["teacher_seconds_per_state"] > 0
+    assert result["connectivity_score"] == 100.0
+
+
+def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_path, tiny_cfg):
+    from covrl.config import validate
+    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=1", "train.teacher_horizon=2", "train.episodes=0")
+    result = train(cfg, tmp_path)
+    assert result["iterations"] == 0 and result["frames"] == cfg.train.num_envs * 12
+    for override, key in (("train.teacher_bases=[teacher]", "train.teacher_bases"),
+                          ("train.dagger_beta=1.5", "train.dagger_beta"),
+                          ("train.dagger_iterations=0", "train.episodes")):
+        with pytest.raises(ValueError, match=key):
+            validate(tiny_cfg(*GNN, "train.episodes=0", "train.dagger_iterations=1", override))
