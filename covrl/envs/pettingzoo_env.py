@@ -89,6 +89,19 @@ class CoverageParallelEnv(ParallelEnv):
                 {a: not alive[a] for a in names}, {a: truncated for a in names},
                 {a: infos[a] for a in names})
 
+    def act(self, policy) -> dict[str, int]:
+        """The moves ``policy`` takes in the current state, for the agents in the episode: a
+        TorchRL module on the underlying ``CoverageEnv``'s tensordict (a trained team from
+        :func:`covrl.learning.checkpoint.policy_for`, or a baseline), e.g.
+        ``env.step(env.act(policy))``. Build this env with the options the policy reads
+        (``view_radius``, ``coarse_size``, ``shield``)."""
+        if self._td is None:
+            raise RuntimeError("act() needs a running episode: call reset() first")
+        with torch.no_grad():
+            action = policy(self._td.clone()).get(("agents", "action"))[0].tolist()
+        index = {a: i for i, a in enumerate(self.possible_agents)}
+        return {a: int(action[index[a]]) for a in self.agents}
+
     def _observations(self, td, names) -> dict[str, np.ndarray]:
         obs = td["agents", "observation"][0].cpu().numpy().astype(np.float32)
         index = {a: i for i, a in enumerate(self.possible_agents)}

@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 from covrl.atomic import remove_stale_temporaries, write_atomic
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
-from covrl.learning.policy import make_actor
+from covrl.learning.policy import RolloutPolicy, make_actor
 
 # what a checkpoint holds; raised whenever its keys or their meaning change. 1: the first
 # that says so (the model config names its model; no removed options)
@@ -139,3 +139,23 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
                          f"(mismatched: {misfit[:3]})")
     actor.load_state_dict(saved)
     return actor.eval(), cfg
+
+
+def policy_for(env: CoverageEnv, checkpoint) -> RolloutPolicy:
+    """The policy a checkpoint (a path, or a loaded one) stands for, built for ``env``: any
+    team size, grid, sigma and R its model's weights allow (``model=gnn``'s fit every env
+    whose views have the trained shapes), a TorchRL module that reads ``env``'s tensordicts
+    and writes ``("agents", "action")``, the most likely allowed move unless run under
+    ``set_exploration_type(ExplorationType.RANDOM)``. A ``ValueError`` says why where the
+    weights do not fit ``env``."""
+    saved = load_checkpoint(checkpoint) if isinstance(checkpoint, str | Path) else checkpoint
+    model_cfg = OmegaConf.create(saved["config"]).model
+    actor = make_actor(env, model_cfg, env.device)
+    weights, built = selected_actor(saved), actor.state_dict()
+    misfit = [k for k in built if k not in weights or weights[k].shape != built[k].shape]
+    if misfit:
+        raise ValueError(f"the checkpoint's policy cannot run on this env: its weights are "
+                         f"shaped for other inputs (model.inputs={list(model_cfg.inputs)}; "
+                         f"mismatched: {misfit[:3]})")
+    actor.load_state_dict(weights)
+    return RolloutPolicy(actor.eval())

@@ -74,3 +74,33 @@ def test_failing_agents_terminate_and_leave_and_the_api_test_still_passes():
         gone |= {a for a, t in terminated.items() if t}
         assert set(env.agents) & gone == set()
     assert gone  # with p = 0.2 over 20 steps some agent failed
+
+
+def test_a_torchrl_policy_drives_it_as_it_drives_the_batched_env():
+    from covrl.baselines import BASELINES
+
+    env, batched = CoverageParallelEnv(seed=3, **SMALL), CoverageEnv(seed=3, **SMALL)
+    greedy = BASELINES["greedy"].build(batched)
+    env.reset()
+    td = batched.reset()
+    for _ in range(8):
+        env.step(env.act(greedy))
+        td = batched.step(greedy(td))["next"]
+    assert torch.equal(env.env.state.position, batched.state.position)
+
+
+def test_a_student_drives_it_with_allowed_moves(cfg_of):
+    from covrl.learning.policy import RolloutPolicy, make_actor
+
+    options = dict(SMALL, view_radius=1, coarse_size=3, shield=True)
+    env = CoverageParallelEnv(seed=0, **options)
+    model = cfg_of("model=gnn", "model.hidden=8", "model.num_cells=[8]").model
+    policy = RolloutPolicy(make_actor(env.env, model, "cpu"))
+    env.reset()
+    for _ in range(5):
+        moves = env.act(policy)
+        mask = env._td["agents", "action_mask"][0]
+        assert all(mask[int(a.split("_")[1]), m] for a, m in moves.items())
+        env.step(moves)
+    with pytest.raises(RuntimeError, match="reset"):
+        CoverageParallelEnv(**SMALL).act(policy)

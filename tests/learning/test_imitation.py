@@ -9,6 +9,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.envs import CoverageEnv
 from covrl.envs.grid import HOLD
+from covrl.learning.checkpoint import policy_for
 from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round
 from covrl.learning.loop import train
 from covrl.learning.policy import ACTION, RolloutPolicy, make_actor
@@ -88,6 +89,15 @@ def test_a_dagger_run_counts_its_episodes_and_labelled_states(tmp_path, tiny_cfg
     assert result["frames"] == (dagger + 4) * 12  # demonstrations count as env steps
     assert result["teacher_seconds_per_state"] > 0
     assert result["connectivity_score"] == 100.0
+    # the student runs any team on any grid from its checkpoint, through the Python loader
+    env = CoverageEnv(num_envs=2, n_agents=6, grid_size=(9, 7), sensing_radius=1.5,
+                      comm_range=2.0, view_radius=1, coarse_size=3, shield=True, compile=False)
+    policy = policy_for(env, tmp_path / "checkpoints" / "last.pt")
+    data = env.rollout(5, policy)
+    assert data["agents", "action"].shape == (2, 5, 6)
+    assert data["agents", "action_mask"].gather(-1, data["agents", "action"].unsqueeze(-1)).all()
+    with pytest.raises(ValueError, match="local_view"):
+        policy_for(CoverageEnv(n_agents=2), tmp_path / "checkpoints" / "last.pt")
 
 
 def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_path, tiny_cfg):
