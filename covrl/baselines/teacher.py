@@ -32,6 +32,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.baselines import BASELINES, BaselineConfig, baseline
 from covrl.envs import CoverageEnv
+from covrl.envs.compiled import Compiled
 from covrl.envs.coverage import working_agents
 from covrl.envs.params import NEVER, CoverageParams, free_cells
 from covrl.envs.physics import NEVER_FAILS, CoverageState
@@ -80,7 +81,8 @@ class RolloutTeacher(TensorDictModuleBase):
     has one); writes ``("agents", "action") [B, N]``."""
 
     def __init__(self, env: CoverageEnv, horizon: int = 30,
-                 bases=("greedy", "formation_tree"), upper_reference: bool = True):
+                 bases=("greedy", "formation_tree"), upper_reference: bool = True,
+                 compile="auto"):
         super().__init__()
         if horizon < 1:
             raise ValueError(f"horizon={horizon!r} is not allowed: horizon must be >= 1")
@@ -90,28 +92,39 @@ class RolloutTeacher(TensorDictModuleBase):
             raise ValueError(f"bases={bases!r} is not allowed: bases must be a non-empty list "
                              f"of {sorted(set(BASELINES) - {'teacher'})}")
         self.params, self.device, self.horizon = env.params, env.device, int(horizon)
-        self.bases = [BASELINES[name].build(env) for name in bases]
+        self.names, self.bases = bases, [BASELINES[name].build(env) for name in bases]
         self.in_keys = [("agents", "position"), ("agents", "awareness"), ("agents", "z"),
                         *([MASK] if self.params.shield else [])]
         self.out_keys = [ACTION]
-        self._sims: dict[int, CoverageEnv] = {}
+        self.compile = compile  # the continuations' CoverageEnv(compile=...)
+        self._sims: dict[int, tuple[CoverageEnv, list]] = {}
 
-    def simulator(self, b: int) -> CoverageEnv:
-        """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters, made once per size."""
+    def simulator(self, b: int) -> tuple[CoverageEnv, list]:
+        """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters, and the bases as its
+        continuations run them (compiled where its step is: the greedy base is most of a
+        continuation's time, 25 -> 15 ms a step at B = 320, the same moves), made once per
+        size."""
         if b not in self._sims:
             p = self.params
             kwargs = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
-            self._sims[b] = CoverageEnv(num_envs=b, device=self.device, maps=("z",), **kwargs)
+            sim = CoverageEnv(num_envs=b, device=self.device, maps=("z",), compile=self.compile,
+                              **kwargs)
+            bases = self.bases if not sim.step_compiled else [
+                Compiled(base, torch.compile(base.forward, dynamic=False),
+                         f"the teacher's {name} base", lambda td: f"B={td.shape[0]}")
+                for name, base in zip(self.names, self.bases, strict=True)]
+            self._sims[b] = sim, bases
         return self._sims[b]
 
     @torch.no_grad()
-    def scores(self, state: CoverageState, moves: torch.Tensor, base
+    def scores(self, state: CoverageState, moves: torch.Tensor, k: int
                ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``moves [B, C, N]`` first moves, each continued by ``base``: the summed mean Z of
+        """``moves [B, C, N]`` first moves, each continued by base ``k``: the summed mean Z of
         the best agent over the ``horizon`` steps ``[B, C]``, and whether the team is
         connected after the first move ``[B, C]``."""
         b, c, n = moves.shape
-        sim = self.simulator(b * c)
+        sim, bases = self.simulator(b * c)
+        base = bases[k]
         sim.state = CoverageState(*(None if x is None else x.repeat_interleave(c, 0)
                                     for x in state))
         td = TensorDict({ACTION: moves.reshape(b * c, n)}, batch_size=[b * c],
@@ -130,10 +143,10 @@ class RolloutTeacher(TensorDictModuleBase):
         was_connected = td.get("connected")[:, 0]  # [B]: a split team may stay split
         allowed = td.get(MASK, None)
         best_score, best_move = None, None
-        for base in self.bases:
+        for k, base in enumerate(self.bases):
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
-            total, connected = self.scores(state, moves, base)
+            total, connected = self.scores(state, moves, k)
             ok = connected | ~was_connected.unsqueeze(-1)
             if allowed is not None:
                 legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(

@@ -36,7 +36,7 @@ def test_the_planning_state_steps_as_the_env_does():
     for _ in range(3):
         td = step_mdp(env.step(td.set(("agents", "action"), torch.randint(5, (2, 3)))))
     teacher = RolloutTeacher(env, horizon=1, bases=["greedy"])
-    sim = teacher.simulator(2)
+    sim, _ = teacher.simulator(2)
     sim.state = state_of(td, env.params)
     action = torch.randint(5, (2, 3))
     ours = sim.step(TensorDict({("agents", "action"): action}, batch_size=[2]))["next"]
@@ -83,3 +83,19 @@ def test_a_failed_agent_stays_failed_in_the_plan_and_the_others_stay_connected()
             assert state.failure_step.tolist() == [[0, -1, -1]] * 2  # failed: never works again
         td = step_mdp(td)
     assert td["connected"].all()  # the two working agents, collision resolution off
+
+
+def test_compiled_continuations_take_the_eager_teachers_moves():
+    """From 64 candidate envs on the continuations are compiled (bases and step): the same
+    moves as eager ones."""
+    env = CoverageEnv(num_envs=4, n_agents=4, seed=2, **SMALL)  # 4 envs x 20 candidates
+    compiled = RolloutTeacher(env, horizon=3, bases=["greedy"])
+    eager = RolloutTeacher(env, horizon=3, bases=["greedy"], compile=False)
+    sim, bases = compiled.simulator(80)
+    assert sim.step_compiled and bases[0] is not compiled.bases[0]
+    assert eager.simulator(80)[1][0] is eager.bases[0]
+    td = env.reset()
+    for _ in range(3):
+        ours = compiled(td.clone())["agents", "action"]
+        assert torch.equal(ours, eager(td.clone())["agents", "action"])
+        td = step_mdp(env.step(td.set(("agents", "action"), ours)))
