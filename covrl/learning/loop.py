@@ -233,8 +233,10 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
         try:
             for data in collector if frames < total_frames else ():
                 collected = time.perf_counter()
-                # a residual actor starts as its prior: the critic learns its values first
-                actor_learns = cfg.model.prior is None or \
+                # a residual actor starts as its prior, an imitated one as its teacher's
+                # student: the critic learns its values first
+                starts_trained = cfg.model.prior is not None or cfg.train.dagger_iterations
+                actor_learns = not starts_trained or \
                     iteration >= cfg.train.critic_only_iterations
                 losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns)
                 collector.update_policy_weights_()

@@ -101,11 +101,19 @@ def test_a_dagger_run_counts_its_episodes_and_labelled_states(tmp_path, tiny_cfg
 
 
 def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_path, tiny_cfg):
+    """And PPO after DAgger first trains only its critic: after one iteration the actor is
+    the one DAgger alone leaves."""
     from covrl.config import validate
-    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
-                   "train.dagger_iterations=1", "train.teacher_horizon=2", "train.episodes=0")
-    result = train(cfg, tmp_path)
+    student = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+               "train.dagger_iterations=1", "train.teacher_horizon=2")
+    cfg = tiny_cfg(*student, "train.episodes=0")
+    result = train(cfg, tmp_path / "alone")
     assert result["iterations"] == 0 and result["frames"] == cfg.train.num_envs * 12
+    train(tiny_cfg(*student, "train.episodes=4"), tmp_path / "ppo")
+    alone, ppo = (torch.load(tmp_path / d / "checkpoints" / "last.pt", weights_only=False)
+                  for d in ("alone", "ppo"))
+    assert ppo["iteration"] == 1
+    assert all(torch.equal(alone["actor"][k], ppo["actor"][k]) for k in alone["actor"])
     for override, key in (("train.teacher_bases=[teacher]", "train.teacher_bases"),
                           ("train.dagger_beta=1.5", "train.dagger_beta"),
                           ("train.dagger_iterations=0", "train.episodes")):

@@ -21,7 +21,7 @@ select_episodes: 20       # validation start states (episodes) of each score
 select_seed: 3000         # their seed, distinct from eval.seed
 checkpoint_every: 5       # iterations between checkpoints (also one at the end and on Ctrl-C)
 resume: null              # path of a checkpoint to continue from
-critic_only_iterations: 5 # with model.prior: the first iterations train the critic only (the actor is its prior)
+critic_only_iterations: 5 # with model.prior or DAgger: the first PPO iterations train the critic only (the actor starts as its prior, or as DAgger left it)
 # DAgger before PPO (covrl/learning/imitation.py): each round one episode in each of num_envs envs, every state labelled by the centralised teacher
 dagger_iterations: 0      # rounds; 0: no imitation
 dagger_beta: 0.5          # round k: the teacher drives a step with chance dagger_beta ** k (round 0: its demonstrations)
