@@ -174,11 +174,14 @@ def _cells(value) -> str:
 
 
 def learner(config: dict) -> str:
-    """``PPO``, ``DAgger`` (imitation of the centralised teacher alone) or ``DAgger + PPO``."""
+    """``PPO``, ``DAgger`` (imitation of the centralised teacher alone), ``DAgger + PPO``, or
+    ``behaviour cloning`` (``+ PPO``) where the teacher drove every step."""
     train = config.get("train", {})
     if not train.get("dagger_iterations"):
         return "PPO"
-    return "DAgger + PPO" if train.get("episodes") else "DAgger"
+    beta = train.get("dagger_beta", base_sections()["train"]["dagger_beta"])
+    imitation = "behaviour cloning" if beta == 1 else "DAgger"
+    return f"{imitation} + PPO" if train.get("episodes") else imitation
 
 
 def _network(model: dict) -> str:
@@ -206,8 +209,17 @@ def ingredients(config: dict) -> tuple[tuple[str, str], ...]:
             ("critic input", critic),
             ("reward", str(env.get("reward", base_sections()["env"]["reward"]))),
             ("network", _network(model)),
-            ("teacher", f"imitates the centralised teacher ({train['dagger_iterations']} DAgger "
-             f"rounds), which only labels" if train.get("dagger_iterations") else "none"))
+            ("teacher", _teacher(train)))
+
+
+def _teacher(train: dict) -> str:
+    """How a team imitated the centralised teacher, or ``none``."""
+    rounds = train.get("dagger_iterations")
+    if not rounds:
+        return "none"
+    beta = train.get("dagger_beta", base_sections()["train"]["dagger_beta"])
+    how = "behaviour cloning: the teacher drives" if beta == 1 else f"DAgger, beta {beta:g}"
+    return f"imitates the centralised teacher ({rounds} rounds, {how}), which only labels"
 
 
 @cache

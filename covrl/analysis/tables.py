@@ -38,7 +38,8 @@ def label(method: Method) -> str:
 def summary(method: Method) -> str:
     """A trained method's ingredients in one phrase."""
     parts = dict(method.ingredients)
-    return ", ".join([f"{method.prior} prior" if method.prior else "no prior",
+    learned = [] if method.learner == "PPO" else [method.learner]  # PPO: what most runs did
+    return ", ".join([*learned, f"{method.prior} prior" if method.prior else "no prior",
                       "shield" if parts["shield"] == "yes" else "no shield",
                       "shared" if parts["shared parameters"] == "yes" else "per-agent networks",
                       f"critic: {parts['critic input']}", f"reward: {parts['reward']}",

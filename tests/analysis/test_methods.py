@@ -97,10 +97,13 @@ def test_a_student_is_labelled_by_how_it_learned_and_its_network(recipe_config):
     assert student.custom and student.title == "DAgger (custom, IPPO)"
     parts = dict(student.ingredients)
     assert parts["network"] == "gnn: 2 rounds of messages, 128 wide, head 128"
-    assert parts["teacher"].startswith("imitates the centralised teacher (6 DAgger rounds)")
+    assert parts["teacher"].startswith("imitates the centralised teacher (6 rounds, DAgger, "
+                                       "beta 0.5)")
     assert parts["hand-written prior"] == "none"
     config["train"]["episodes"] = 100
     assert method_of({"config": config}).title == "DAgger + PPO (custom, IPPO)"
+    config["train"]["dagger_beta"] = 1.0
+    assert "behaviour cloning" in dict(method_of({"config": config}).ingredients)["teacher"]
 
 
 def test_unmatched_runs_are_counted_with_their_first_differing_key(recipe_config):
