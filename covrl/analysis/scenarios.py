@@ -43,7 +43,8 @@ def transfer_markdown(transfers: Sequence[Run], groups: Groups) -> str:
     for (method, n, sigma, comm), per_m in sorted(rows.items()):
         seeds = max(len(runs) for runs in per_m.values())
         cells = [z_xi_cell(per_m.get(m, [])) for m in ms]
-        lines.append(f"| {label(method)}, trained on N = {n} ({seeds} seeds) | "
+        plural = "s" if seeds != 1 else ""
+        lines.append(f"| {label(method)}, trained on N = {n} ({seeds} seed{plural}) | "
                      f"{sigma:g} | {comm:g} | " + " | ".join(cells) + " |")
     for sigma, comm in sorted({key[2:] for key in rows}):
         at = {m: groups.get((m, sigma, comm), {}) for m in ms}
