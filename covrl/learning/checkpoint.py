@@ -111,6 +111,12 @@ class TrainingCheckpoint:
                         config=OmegaConf.to_container(self.cfg, resolve=True))
 
 
+def misfits(actor, weights: dict) -> list[str]:
+    """The keys of ``actor``'s state that ``weights`` lacks or holds in another shape."""
+    built = actor.state_dict()
+    return [k for k in built if k not in weights or weights[k].shape != built[k].shape]
+
+
 def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     """The saved actor (the selected one where the run selects,
     :mod:`covrl.learning.selection`), rebuilt from the saved config on ``device``; returns
@@ -122,8 +128,8 @@ def policy_from_checkpoint(checkpoint: dict, device="cpu", env_overrides=None):
     cfg.env = OmegaConf.merge(cfg.env, dict(env_overrides or {}))
     probe = CoverageEnv(num_envs=1, device=device, **env_kwargs(cfg.env))
     actor = make_actor(probe, cfg.model, device)
-    saved, built = selected_actor(checkpoint), actor.state_dict()
-    misfit = [k for k in built if k not in saved or saved[k].shape != built[k].shape]
+    saved = selected_actor(checkpoint)
+    misfit = misfits(actor, saved)
     if misfit:
         changed = {k: f"{trained[k]} -> {cfg.env[k]}" for k in dict(env_overrides or {})
                    if trained.get(k) != cfg.env[k]}
@@ -151,8 +157,8 @@ def policy_for(env: CoverageEnv, checkpoint) -> RolloutPolicy:
     saved = load_checkpoint(checkpoint) if isinstance(checkpoint, str | Path) else checkpoint
     model_cfg = OmegaConf.create(saved["config"]).model
     actor = make_actor(env, model_cfg, env.device)
-    weights, built = selected_actor(saved), actor.state_dict()
-    misfit = [k for k in built if k not in weights or weights[k].shape != built[k].shape]
+    weights = selected_actor(saved)
+    misfit = misfits(actor, weights)
     if misfit:
         raise ValueError(f"the checkpoint's policy cannot run on this env: its weights are "
                          f"shaped for other inputs (model.inputs={list(model_cfg.inputs)}; "

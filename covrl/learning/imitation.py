@@ -43,7 +43,7 @@ def labelled_round(env, policy: RolloutPolicy, teacher: RolloutTeacher, beta: fl
             tick = time.perf_counter()
             label = teacher(td).get(ACTION)  # it reads the state, and writes only the action
             labelling += time.perf_counter() - tick
-            own = policy(td.select(*policy.in_keys).clone()).get(ACTION)
+            own = policy(td.select(*policy.in_keys)).get(ACTION)  # writes into the selection
             agree.append((own == label).float().mean())
             frames.append(td.select(*keys).set(LABEL, label))
             drive = torch.rand(label.shape[0], 1, device=label.device) < beta
