@@ -96,8 +96,12 @@ class TrainConfig:
     dagger_iterations: int = MISSING
     dagger_beta: float = MISSING
     dagger_epochs: int = MISSING
+    dagger_label_every: int = MISSING
+    dagger_temperature: float = MISSING
+    dagger_data: str | None = MISSING
     teacher_horizon: int = MISSING
     teacher_bases: list[str] = MISSING
+    teacher_momentum: float = MISSING
 
 
 @dataclass
@@ -213,11 +217,19 @@ def validate(cfg) -> None:
     _require(cfg.model.prior is None or cfg.model.prior in BASELINES, "model.prior",
              cfg.model.prior, f"null or one of {sorted(BASELINES)}")
     for key in ("num_envs", "epochs", "minibatch_size", "checkpoint_every", "dagger_epochs",
-                "teacher_horizon"):
+                "dagger_label_every", "teacher_horizon"):
         _require(t[key] >= 1, f"train.{key}", t[key], ">= 1")
     _require(t.episodes >= (0 if t.dagger_iterations else 1), "train.episodes", t.episodes,
              ">= 1 (>= 0 with train.dagger_iterations: DAgger alone)")
     _require(0 <= t.dagger_beta <= 1, "train.dagger_beta", t.dagger_beta, "in [0, 1]")
+    _require(t.teacher_momentum >= 0 and (t.teacher_momentum == 0 or cfg.env.last_move),
+             "train.teacher_momentum", t.teacher_momentum,
+             ">= 0, and > 0 only with env.last_move=true")
+    _require(t.dagger_temperature >= 0, "train.dagger_temperature", t.dagger_temperature,
+             ">= 0 (0: the teacher's move)")
+    _require(t.dagger_data is None or (Path(t.dagger_data) / "round_0.pt").exists(),
+             "train.dagger_data", t.dagger_data, "null or a run's dagger/ folder (with "
+             "round_0.pt)")
     bases = sorted(set(BASELINES) - {"teacher"})
     _require(len(t.teacher_bases) >= 1 and set(t.teacher_bases) <= set(bases),
              "train.teacher_bases", list(t.teacher_bases), f"a non-empty list of {bases}")

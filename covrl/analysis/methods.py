@@ -185,11 +185,13 @@ def learner(config: dict) -> str:
 
 
 def _network(model: dict) -> str:
-    """``256-256`` (an MLP's hidden layers), ``gnn: 2 rounds of messages, 128 wide, head 128``."""
+    """``256-256`` (an MLP's hidden layers), ``gnn: 2 rounds of messages, 128 wide, head 128``
+    (``, reads its last move`` where it does)."""
     cells = _cells(model.get("num_cells", base_sections()["model"]["num_cells"]))
     if model.get("name", "mlp") != "gnn":
         return cells
-    return f"gnn: {model['rounds']} rounds of messages, {model['hidden']} wide, head {cells}"
+    last = ", reads its last move" if "last_move" in model.get("inputs", ()) else ""
+    return f"gnn: {model['rounds']} rounds of messages, {model['hidden']} wide, head {cells}{last}"
 
 
 def ingredients(config: dict) -> tuple[tuple[str, str], ...]:
@@ -217,8 +219,18 @@ def _teacher(train: dict) -> str:
     rounds = train.get("dagger_iterations")
     if not rounds:
         return "none"
-    beta = train.get("dagger_beta", base_sections()["train"]["dagger_beta"])
+    defaults = base_sections()["train"]
+    beta = train.get("dagger_beta", defaults["dagger_beta"])
     how = "behaviour cloning: the teacher drives" if beta == 1 else f"DAgger, beta {beta:g}"
+    every = train.get("dagger_label_every", 1)
+    if every > 1:
+        how += f", one step in {every} labelled"
+    momentum = train.get("teacher_momentum", 0.0)
+    if momentum:
+        how += f", teacher momentum {momentum:g}"
+    tau = train.get("dagger_temperature", 0.0)
+    if tau:
+        how += f", soft labels at temperature {tau:g}"
     return f"imitates the centralised teacher ({rounds} rounds, {how}), which only labels"
 
 

@@ -18,6 +18,15 @@ agent fails later than it already has. The look-ahead runs ``len(bases) * horizo
 ``CoverageEnv`` of the same parameters (compiled where the env's ``compile`` rule says so).
 The report shows it as "centralised teacher", an upper reference kept out of the
 best-baseline column (``upper_reference`` in its config).
+
+With ``momentum`` m > 0 (it needs the env's ``last_move`` output) a candidate scores m more for
+each agent whose first move repeats its previous one: among near ties the teacher keeps going,
+which a student that sees no look-ahead can follow more easily.
+
+Beside its move it writes what it measured: ``("agents", "teacher_value") [B, N, 5]``, for the
+base whose candidate it took, the continuation's score of each agent's five moves with the
+others keeping the base's (``-inf`` where the candidate is not kept). Imitation may learn
+these scores as soft labels (``train.dagger_temperature``).
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ from covrl.envs.physics import NEVER_FAILS, CoverageState
 from covrl.envs.shield import MASK
 
 ACTION = ("agents", "action")
+LAST_MOVE = ("agents", "last_move")
+VALUE = ("agents", "teacher_value")  # [B, N, 5]: each agent's five moves, the others the base's
 
 
 @dataclass
@@ -46,6 +57,7 @@ class TeacherConfig(BaselineConfig):
     horizon: int = MISSING          # steps each candidate is continued by its base
     bases: list[str] = MISSING      # the base controllers, by name
     upper_reference: bool = MISSING  # the report keeps it out of the best-baseline column
+    momentum: float = MISSING        # score bonus per agent repeating its last move
 
 
 def state_of(td: TensorDictBase, p: CoverageParams) -> CoverageState:
@@ -78,24 +90,30 @@ def candidates(move: torch.Tensor) -> torch.Tensor:
 @baseline("teacher", TeacherConfig)
 class RolloutTeacher(TensorDictModuleBase):
     """Reads every agent's position, raw map and Z map (and the shield's mask, where the env
-    has one); writes ``("agents", "action") [B, N]``."""
+    has one); writes ``("agents", "action") [B, N]`` and ``("agents", "teacher_value") [B, N,
+    5]``."""
 
     def __init__(self, env: CoverageEnv, horizon: int = 30,
                  bases=("greedy", "formation_tree"), upper_reference: bool = True,
-                 compile="auto"):
+                 momentum: float = 0.0, compile="auto"):
         super().__init__()
         if horizon < 1:
             raise ValueError(f"horizon={horizon!r} is not allowed: horizon must be >= 1")
+        if momentum < 0 or (momentum > 0 and not env.params.last_move):
+            raise ValueError(f"momentum={momentum!r} is not allowed: momentum must be >= 0, "
+                             f"and > 0 only with the env's last_move=True")
         bases = list(bases)
         unknown = [b for b in bases if b not in BASELINES or b == "teacher"]
         if not bases or unknown:
             raise ValueError(f"bases={bases!r} is not allowed: bases must be a non-empty list "
                              f"of {sorted(set(BASELINES) - {'teacher'})}")
         self.params, self.device, self.horizon = env.params, env.device, int(horizon)
+        self.momentum = float(momentum)
         self.names, self.bases = bases, [BASELINES[name].build(env) for name in bases]
         self.in_keys = [("agents", "position"), ("agents", "awareness"), ("agents", "z"),
-                        *([MASK] if self.params.shield else [])]
-        self.out_keys = [ACTION]
+                        *([MASK] if self.params.shield else []),
+                        *([LAST_MOVE] if self.momentum else [])]
+        self.out_keys = [ACTION, VALUE]
         self.compile = compile  # the continuations' CoverageEnv(compile=...)
         self._sims: dict[int, tuple[CoverageEnv, list]] = {}
 
@@ -142,11 +160,14 @@ class RolloutTeacher(TensorDictModuleBase):
         state = state_of(td, self.params)
         was_connected = td.get("connected")[:, 0]  # [B]: a split team may stay split
         allowed = td.get(MASK, None)
-        best_score, best_move = None, None
+        best_score, best_move, best_value = None, None, None
         for k, base in enumerate(self.bases):
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
             total, connected = self.scores(state, moves, k)
+            if self.momentum:
+                repeats = moves == td.get(LAST_MOVE).unsqueeze(1)  # [B, C, N]
+                total = total + self.momentum * repeats.sum(-1)
             ok = connected | ~was_connected.unsqueeze(-1)
             if allowed is not None:
                 legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(
@@ -155,11 +176,13 @@ class RolloutTeacher(TensorDictModuleBase):
             total = total.masked_fill(~ok, -float("inf"))
             score, pick = total.max(-1)
             move = moves.gather(1, pick.view(-1, 1, 1).expand(-1, 1, moves.shape[-1]))[:, 0]
+            value = total.view(*own.shape, 5)  # candidate 5 i + m: agent i's move m
             if best_score is None:  # the first base's own move where no candidate is kept
-                best_score, best_move = score, torch.where(
-                    torch.isfinite(score).unsqueeze(-1), move, own)
+                best_score, best_move, best_value = score, torch.where(
+                    torch.isfinite(score).unsqueeze(-1), move, own), value
             else:
                 better = score > best_score
                 best_score = torch.where(better, score, best_score)
                 best_move = torch.where(better.unsqueeze(-1), move, best_move)
-        return td.set(ACTION, best_move)
+                best_value = torch.where(better.view(-1, 1, 1), value, best_value)
+        return td.set(ACTION, best_move).set(VALUE, best_value)

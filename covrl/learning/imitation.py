@@ -1,73 +1,104 @@
 """Imitation before reinforcement: DAgger (Ross et al. 2011) with the centralised rollout
 teacher (:mod:`covrl.baselines.teacher`) labelling the states the student visits.
 
-Round k runs one episode in each of ``train.num_envs`` envs. At every step, in every env, the
-teacher labels the state with its joint move, and the move taken is the teacher's with chance
-``train.dagger_beta ** k``, the student's otherwise (round 0: the teacher's own
-demonstrations, behaviour cloning). The labelled states of every round so far are kept, and
+Round k runs one episode in each of ``train.num_envs`` envs. At every step (or every
+``train.dagger_label_every``-th), in every env, the teacher labels the state with its joint
+move, and the move taken is the teacher's with chance ``train.dagger_beta ** k``, the
+student's otherwise; the student drives the steps left unlabelled. Round 0 with every step
+labelled is the teacher's own demonstrations (behaviour cloning). The labelled states of every round so far are kept, and
 after each round the actor learns them again for ``train.dagger_epochs`` passes: the cross
 entropy of its (shield-masked) logits against each working agent's label.
+
+With ``train.dagger_temperature`` tau > 0 the target is soft instead: each agent's
+``softmax(v / tau)`` over the teacher's scores ``v`` of its five moves (the others keeping
+the teacher's base move; :mod:`covrl.baselines.teacher`), so near-ties weigh alike and a bad
+move is learnt as bad; tau is in the scores' unit, mean Z summed over the look-ahead.
 
 Every step of these episodes is an env step of the run (``frames``); the teacher's internal
 look-ahead is compute, reported as its seconds per labelled state. The student acts as the
 evaluation runs it (its most likely allowed move). No controller is consulted at run time:
 the teacher only labels.
+
+Nothing labelled is lost: each round's states are saved in the run's ``dagger/`` folder
+(about 17 KB a state at N = 4 with views of radius 8), and the actor and its optimiser after
+each round's fit; a stopped run goes on from its last finished round. ``train.dagger_data``
+names another run's ``dagger/`` folder whose rounds are taken in place of labelling new
+ones, as many as it holds (e.g. the teacher's demonstrations, learnt by another student).
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
 
-from covrl.baselines.teacher import RolloutTeacher
+from covrl.baselines.teacher import VALUE, RolloutTeacher
 from covrl.envs.shield import MASK
 from covrl.learning.policy import ACTION, ALIVE, RolloutPolicy
 
 LABEL = ("agents", "label")
+KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
 
 
 def labelled_round(env, policy: RolloutPolicy, teacher: RolloutTeacher, beta: float,
-                   keys: list, bar=None) -> tuple[TensorDictBase, dict]:
-    """One episode in each of ``env``'s envs, the teacher driving each step with chance
-    ``beta``: every state's ``keys`` (what the actor reads) with the teacher's move under
-    ``LABEL``, ``[B * T]``; and the round's numbers (the student's agreement with the
-    teacher, the episodes' mean Z, the teacher's seconds per labelled state)."""
+                   keys: list, bar=None, every: int = 1) -> tuple[TensorDictBase, dict]:
+    """One episode in each of ``env``'s envs, the teacher labelling every ``every``-th step
+    and driving a labelled step with chance ``beta`` (the student drives the others): each
+    labelled state's ``keys`` (what the actor reads) with the teacher's move under ``LABEL``
+    and its scores under ``VALUE``, ``[B * ceil(T / every)]``; and the round's numbers (the
+    student's agreement with the teacher, the episodes' mean Z, the env steps taken, the
+    teacher's seconds per labelled state)."""
     td = env.reset()
     frames, agree, mean_z, labelling = [], [], [], 0.0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for _ in range(env.params.max_steps):
-            tick = time.perf_counter()
-            label = teacher(td).get(ACTION)  # it reads the state, and writes only the action
-            labelling += time.perf_counter() - tick
+        for t in range(env.params.max_steps):
             own = policy(td.select(*policy.in_keys)).get(ACTION)  # writes into the selection
-            agree.append((own == label).float().mean())
-            frames.append(td.select(*keys).set(LABEL, label))
-            drive = torch.rand(label.shape[0], 1, device=label.device) < beta
-            td = env.step_mdp(env.step(td.set(ACTION, torch.where(drive, label, own))))
+            move = own
+            if t % every == 0:
+                tick = time.perf_counter()
+                taught = teacher(td)  # it reads the state, and writes its move and its scores
+                label = taught.get(ACTION)
+                labelling += time.perf_counter() - tick
+                agree.append((own == label).float().mean())
+                frames.append(td.select(*keys).set(LABEL, label).set(VALUE, taught.get(VALUE)))
+                drive = torch.rand(label.shape[0], 1, device=label.device) < beta
+                move = torch.where(drive, label, own)
+            td = env.step_mdp(env.step(td.set(ACTION, move)))
             mean_z.append(td.get(("agents", "mean_z")).mean())
             if bar is not None:
-                bar.update(label.shape[0])
+                bar.update(own.shape[0])
     data = torch.stack(frames, 1).reshape(-1)
-    states = data.numel()
     return data, {"dagger/agreement": float(torch.stack(agree).mean()),
                   "dagger/mean_Z": float(torch.stack(mean_z).mean()),
-                  "dagger/teacher_seconds_per_state": labelling / states}
+                  "dagger/env_steps": env.batch_size[0] * env.params.max_steps,
+                  "dagger/teacher_seconds_per_state": labelling / data.numel()}
 
 
-def imitation_loss(actor, batch: TensorDictBase) -> torch.Tensor:
+def targets(batch: TensorDictBase, temperature: float) -> torch.Tensor:
+    """``[..., N, 5]``: each agent's target over its moves, the teacher's move (one-hot) or,
+    with ``temperature`` > 0, the softmax of its scores (the one-hot where it kept none)."""
+    label = torch.nn.functional.one_hot(batch.get(LABEL), 5).float()
+    if temperature <= 0:
+        return label
+    value = batch.get(VALUE)
+    kept = torch.isfinite(value).any(-1, keepdim=True)
+    soft = torch.softmax(torch.where(kept, value, 0.0) / temperature, -1)
+    return torch.where(kept, soft, label)
+
+
+def imitation_loss(actor, batch: TensorDictBase, temperature: float = 0.0) -> torch.Tensor:
     """The mean cross entropy of the actor's logits (the moves the shield bars left out)
-    against the teacher's labels, over the working agents."""
+    against the teacher's targets (:func:`targets`), over the working agents."""
     logits = actor[0](batch.copy()).get(("agents", "logits"))
     mask = batch.get(MASK, None)
     if mask is not None:
         logits = logits.masked_fill(~mask, -1e9)
-    label = batch.get(LABEL)
-    loss = torch.nn.functional.cross_entropy(logits.flatten(0, -2), label.flatten(),
-                                             reduction="none").view(label.shape)
+    target = targets(batch, temperature)
+    loss = -(target * torch.log_softmax(logits, -1)).sum(-1)
     alive = batch.get(ALIVE)[..., 0]
     return (loss * alive).sum() / alive.sum().clamp_min(1)
 
@@ -79,7 +110,7 @@ def fit(actor, optim, data: TensorDictBase, train_cfg) -> float:
     losses = []
     for epoch in range(train_cfg.dagger_epochs):
         for index in torch.randperm(data.numel(), device=data.device).split(size):
-            loss = imitation_loss(actor, data[index])
+            loss = imitation_loss(actor, data[index], train_cfg.dagger_temperature)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(actor.parameters(), train_cfg.max_grad_norm)
             optim.step()
@@ -89,30 +120,78 @@ def fit(actor, optim, data: TensorDictBase, train_cfg) -> float:
     return float(torch.stack(losses).mean())
 
 
-def dagger(env, actor, train_cfg, logger) -> tuple[int, dict]:
+def save_round(folder: Path, k: int, data: TensorDictBase, metrics: dict) -> None:
+    tmp = folder / f"round_{k}.pt.tmp"
+    torch.save({"data": data.to_dict(), "size": data.numel(), "metrics": metrics}, tmp)
+    tmp.replace(folder / f"round_{k}.pt")  # a stop mid-write leaves no half round
+
+
+def load_rounds(folder: Path, keys: list) -> list[tuple[TensorDictBase, dict]]:
+    """The rounds saved in ``folder``, in order, each with every key of ``keys``."""
+    rounds = []
+    while (path := folder / f"round_{len(rounds)}.pt").exists():
+        saved = torch.load(path, weights_only=True)
+        data = TensorDict.from_dict(saved["data"], batch_size=[saved["size"]])
+        missing = [key for key in keys if key not in data.keys(True)]
+        if missing:
+            raise ValueError(f"train.dagger_data={str(folder)!r} is not allowed here: its "
+                             f"{path.name} lacks {missing}, which this student reads")
+        rounds.append((data, saved["metrics"]))
+    return rounds
+
+
+def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     """``train.dagger_iterations`` rounds of DAgger on ``env`` (which outputs the maps the
-    teacher reads: ``z`` and ``awareness``); returns the env steps taken (frames) and the
+    teacher reads: ``z`` and ``awareness``), the rounds and the actor after each saved in
+    ``folder`` (and taken from it first); returns the env steps taken (frames) and the
     teacher's mean seconds per labelled state, for ``results.json``."""
     teacher = RolloutTeacher(env, horizon=train_cfg.teacher_horizon,
-                             bases=list(train_cfg.teacher_bases))
+                             bases=list(train_cfg.teacher_bases),
+                             momentum=train_cfg.teacher_momentum)
     policy = RolloutPolicy(actor)  # eager: the teacher's look-ahead is the round's cost
-    keys = list(dict.fromkeys([*actor.in_keys, ALIVE]))
+    outputs = env.observation_spec.keys(True, True)
+    keys = list(dict.fromkeys([*actor.in_keys, *(k for k in KEPT if k in outputs)]))
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)
     rounds = train_cfg.dagger_iterations
+    folder.mkdir(parents=True, exist_ok=True)
+    given = load_rounds(Path(train_cfg.dagger_data), actor.in_keys) \
+        if train_cfg.dagger_data else []
+    done = load_rounds(folder, actor.in_keys)
+    fitted = folder / "actor.pt"
+    start = 0
+    if done and fitted.exists():  # a stopped run: its actor after its last fitted round
+        saved = torch.load(fitted, weights_only=True)
+        actor.load_state_dict(saved["actor"])
+        optim.load_state_dict(saved["optim"])
+        start = saved["rounds"]
     total = rounds * env.batch_size[0] * env.params.max_steps
-    dataset, frames, seconds = [], 0, []
+    dataset, frames, labelled, seconds = [], 0, 0, []
     bar = tqdm(total=total, unit="frame", desc="dagger")
     for k in range(rounds):
-        data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k, keys,
-                                       bar)
+        if k < max(len(done), len(given)):  # saved by this run, or by the run it reuses
+            data, metrics = done[k] if k < len(done) else given[k]
+            if k >= len(done):
+                save_round(folder, k, data, metrics)
+            bar.update(metrics.get("dagger/env_steps", data.numel()))
+        else:
+            data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k,
+                                           keys, bar, train_cfg.dagger_label_every)
+            save_round(folder, k, data, metrics)
         dataset.append(data)
-        frames += data.numel()
+        frames += metrics.get("dagger/env_steps", data.numel())  # rounds saved before it
+        labelled += data.numel()
         seconds.append(metrics["dagger/teacher_seconds_per_state"])
+        if k < start:
+            continue
+        metrics = dict(metrics)
         metrics["dagger/loss"] = fit(actor, optim, torch.cat(dataset), train_cfg)
+        torch.save({"actor": actor.state_dict(), "optim": optim.state_dict(), "rounds": k + 1},
+                   folder / "actor.pt.tmp")
+        (folder / "actor.pt.tmp").replace(fitted)
         for key, value in metrics.items():
             logger.log_scalar(key, value, step=frames)
         bar.set_postfix(agree=f"{metrics['dagger/agreement']:.2f}",
                         Z=f"{metrics['dagger/mean_Z']:.3f}", loss=f"{metrics['dagger/loss']:.3f}")
     bar.close()
-    return frames, {"labelled_states": frames,
+    return frames, {"labelled_states": labelled,
                     "teacher_seconds_per_state": sum(seconds) / max(len(seconds), 1)}

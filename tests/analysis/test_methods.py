@@ -104,6 +104,12 @@ def test_a_student_is_labelled_by_how_it_learned_and_its_network(recipe_config):
     assert method_of({"config": config}).title == "DAgger + PPO (custom, IPPO)"
     config["train"]["dagger_beta"] = 1.0
     assert "behaviour cloning" in dict(method_of({"config": config}).ingredients)["teacher"]
+    config["train"].update(dagger_temperature=0.1, dagger_label_every=2)
+    config["model"]["inputs"] = ["local_view", "coarse_view", "position", "alive", "last_move"]
+    parts = dict(method_of({"config": config}).ingredients)
+    assert parts["teacher"].endswith("one step in 2 labelled, soft labels at temperature 0.1), "
+                                     "which only labels")
+    assert parts["network"].endswith(", reads its last move")
 
 
 def test_unmatched_runs_are_counted_with_their_first_differing_key(recipe_config):

@@ -65,7 +65,9 @@ def test_on_one_base_it_keeps_more_awareness_than_the_base(base):
 @pytest.mark.parametrize(("kwargs", "match"), [(dict(horizon=0), "horizon"),
                                                (dict(bases=[]), "bases"),
                                                (dict(bases=["teacher"]), "bases"),
-                                               (dict(bases=["nobody"]), "bases")])
+                                               (dict(bases=["nobody"]), "bases"),
+                                               (dict(momentum=-1.0), "momentum"),
+                                               (dict(momentum=0.1), "last_move")])
 def test_bad_parameters_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         RolloutTeacher(CoverageEnv(n_agents=2, **SMALL), **kwargs)
@@ -99,3 +101,42 @@ def test_compiled_continuations_take_the_eager_teachers_moves():
         ours = compiled(td.clone())["agents", "action"]
         assert torch.equal(ours, eager(td.clone())["agents", "action"])
         td = step_mdp(env.step(td.set(("agents", "action"), ours)))
+
+
+def test_its_values_score_each_agents_moves_and_its_move_is_their_best():
+    """``teacher_value [B, N, 5]``: the taken move is the best candidate's, so its deviating
+    agent's value is the largest of all, and every agent's base move scores the same (it is
+    the base's own joint move, whichever agent is said to deviate)."""
+    env = CoverageEnv(num_envs=3, n_agents=3, seed=4, shield=True, **SMALL)
+    teacher = RolloutTeacher(env, horizon=4, bases=["greedy"])
+    td = env.reset()
+    for _ in range(4):
+        out = teacher(td.clone())
+        value, move = out["agents", "teacher_value"], out["agents", "action"]
+        own = BASELINES["greedy"].build(env)(td.clone())["agents", "action"]
+        assert value.shape == (3, 3, 5)
+        best = value.flatten(1).max(-1).values
+        at_move = value.gather(-1, move.unsqueeze(-1))[..., 0]  # [B, N]
+        assert torch.equal(at_move.max(-1).values, best)
+        at_own = value.gather(-1, own.unsqueeze(-1))[..., 0]
+        assert (at_own == at_own[:, :1]).all()
+        td = step_mdp(env.step(out))
+
+
+def test_with_momentum_it_repeats_last_moves_at_least_as_often():
+    """A momentum that outweighs any score: the teacher's move repeats at least as many last
+    moves as the plain teacher's, which is one of its candidates."""
+    env = CoverageEnv(num_envs=4, n_agents=3, seed=3, shield=True, last_move=True, **SMALL)
+    plain = RolloutTeacher(env, horizon=3, bases=["greedy"])
+    keen = RolloutTeacher(env, horizon=3, bases=["greedy"], momentum=1e4)
+    td = env.reset()
+    more = 0
+    for _ in range(6):
+        last = td["agents", "last_move"]
+        ours = keen(td.clone())["agents", "action"]
+        theirs = plain(td.clone())["agents", "action"]
+        gap = (ours == last).sum(-1) - (theirs == last).sum(-1)
+        assert (gap >= 0).all()
+        more += int(gap.sum())
+        td = step_mdp(env.step(td.set(("agents", "action"), theirs)))
+    assert more > 0

@@ -82,9 +82,28 @@ def test_sigma_and_r_are_inputs(cfg_of):
     assert not torch.allclose(net(*inputs), base)
 
 
+def test_the_last_move_is_an_input_of_the_agent_alone(cfg_of):
+    """With ``last_move`` among the inputs, an agent's own previous move changes its output and
+    a team-mate's more than ``rounds`` links away does not."""
+    cfg = cfg_of(*GNN, "model.rounds=1",
+                 "model.inputs=[last_move,local_view,coarse_view,position,alive]")
+    env = CoverageEnv(n_agents=4, grid_size=(12, 12), comm_range=2.0, last_move=True, **VIEWS)
+    torch.manual_seed(0)
+    net = network(env, cfg.model, 5, False, "cpu")
+    last = torch.zeros(1, 4, dtype=torch.long)
+    inputs = chain_inputs(4)
+    base = net(last, *inputs)[0, 0]
+    for agent, heard in ((0, True), (1, True), (2, False)):
+        changed = last.clone()
+        changed[0, agent] = 3
+        assert (not torch.allclose(net(changed, *inputs)[0, 0], base)) == heard, agent
+
+
 @pytest.mark.parametrize("override, match", [
     ("model.share_params=false", "share_params"),
     ("model.inputs=[local_view,coarse_view]", "model.inputs"),
+    ("model.inputs=[local_view,coarse_view,position,alive,observation]", "model.inputs"),
+    ("model.inputs=[local_view,coarse_view,position,alive,alive]", "model.inputs"),
     ("model.rounds=-1", "model.rounds"),
 ])
 def test_bad_student_settings_are_refused(override, match, cfg_of):

@@ -7,10 +7,12 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 
+from covrl.baselines.teacher import VALUE
 from covrl.envs import CoverageEnv
 from covrl.envs.grid import HOLD
 from covrl.learning.checkpoint import policy_for
-from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round
+from covrl.learning import imitation
+from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round, targets
 from covrl.learning.loop import train
 from covrl.learning.policy import ACTION, RolloutPolicy, make_actor
 
@@ -23,10 +25,12 @@ GNN = ("model=gnn", "model.hidden=16", "model.num_cells=[16]")
 class Holds(TensorDictModuleBase):
     """A stand-in teacher: every agent holds."""
 
-    in_keys, out_keys = [("agents", "position")], [ACTION]
+    in_keys, out_keys = [("agents", "position")], [ACTION, VALUE]
 
     def forward(self, td):
-        return td.set(ACTION, torch.full(td.get(("agents", "position")).shape[:-1], HOLD))
+        shape = td.get(("agents", "position")).shape[:-1]
+        value = torch.nn.functional.one_hot(torch.tensor(HOLD), 5).float().expand(*shape, 5)
+        return td.set(ACTION, torch.full(shape, HOLD)).set(VALUE, value)
 
 
 def student(cfg_of, env):
@@ -41,11 +45,23 @@ def test_the_teacher_drives_with_chance_beta_and_labels_every_state(beta, cfg_of
     keys = [*actor.in_keys, ("agents", "alive")]
     data, metrics = labelled_round(env, RolloutPolicy(actor), Holds(), beta, keys)
     assert data.shape == (3 * 6,) and (data[LABEL] == HOLD).all()
-    assert set(data.keys(True, True)) == {*keys, LABEL}
+    assert set(data.keys(True, True)) == {*keys, LABEL, VALUE}
     position = data["agents", "position"].view(3, 6, 3, 2)
     stood_still = (position == position[:, :1]).all()
     assert bool(stood_still) == (beta == 1.0)  # the student moves (it is untrained)
     assert 0 <= metrics["dagger/agreement"] < 1 and metrics["dagger/teacher_seconds_per_state"] > 0
+
+
+def test_every_kth_step_is_labelled_and_the_student_drives_the_others(cfg_of):
+    """k = 4 over 6 steps: steps 0 and 4 are labelled; the teacher (holding) drives them, the
+    untrained student the rest, and the round still counts all 6 steps of each env."""
+    env = CoverageEnv(num_envs=2, n_agents=3, seed=0, **VIEWS)
+    actor = student(cfg_of, env)
+    keys = [*actor.in_keys, ("agents", "alive")]
+    data, metrics = labelled_round(env, RolloutPolicy(actor), Holds(), 1.0, keys, every=4)
+    assert data.shape == (2 * 2,) and metrics["dagger/env_steps"] == 2 * 6
+    position = data["agents", "position"].view(2, 2, 3, 2)
+    assert not (position[:, 0] == position[:, 1]).all()  # the student moved in between
 
 
 def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents():
@@ -62,6 +78,17 @@ def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents():
     assert imitation_loss([Zeros()], batch).item() == pytest.approx((math.log(3) + math.log(5)) / 2)
     batch["agents", "alive"][0, 1] = False  # a failed agent is not imitated
     assert imitation_loss([Zeros()], batch).item() == pytest.approx(math.log(3))
+
+
+def test_soft_targets_are_the_softmax_of_the_teachers_scores():
+    """tau = 2: scores (0, 2 log 3, -inf, -inf, 0) give (1, 3, 0, 0, 1) / 5; an agent whose
+    moves all scored -inf (no candidate kept) learns the teacher's move."""
+    inf = float("inf")
+    batch = TensorDict({LABEL: torch.tensor([[1, 3]]), VALUE: torch.tensor(
+        [[[0.0, 2 * math.log(3), -inf, -inf, 0.0], [-inf] * 5]])}, [1])
+    torch.testing.assert_close(targets(batch, 2.0), torch.tensor(
+        [[[0.2, 0.6, 0.0, 0.0, 0.2], [0.0, 0.0, 0.0, 1.0, 0.0]]]))
+    assert torch.equal(targets(batch, 0.0), torch.tensor([[[0.0, 1, 0, 0, 0], [0, 0, 0, 1, 0]]]))
 
 
 def test_fitting_learns_the_labels(cfg_of):
@@ -119,3 +146,39 @@ def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_pat
                           ("train.dagger_iterations=0", "train.episodes")):
         with pytest.raises(ValueError, match=key):
             validate(tiny_cfg(*GNN, "train.episodes=0", "train.dagger_iterations=1", override))
+
+
+def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_them(
+        tmp_path, tiny_cfg, monkeypatch):
+    """Stopped while labelling its second round, a run labels only that round again; a run
+    given its ``dagger/`` folder labels nothing, and counts the states it learnt."""
+    student = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+               "train.dagger_iterations=2", "train.teacher_horizon=2",
+               "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=1.0")
+    labelled = labelled_round
+    calls = []
+
+    def stops_on_the_second(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return labelled(*args, **kwargs)
+
+    monkeypatch.setattr(imitation, "labelled_round", stops_on_the_second)
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny_cfg(*student), tmp_path / "a")
+    assert (tmp_path / "a" / "dagger" / "round_0.pt").exists()
+    assert torch.load(tmp_path / "a" / "dagger" / "actor.pt")["rounds"] == 1
+    calls.clear()
+    monkeypatch.setattr(imitation, "labelled_round", lambda *a, **k: (calls.append(1),
+                                                                      labelled(*a, **k))[1])
+    first = train(tiny_cfg(*student), tmp_path / "a")
+    assert len(calls) == 1 and first["labelled_states"] == 2 * tiny_cfg().train.num_envs * 12
+
+    calls.clear()
+    again = train(tiny_cfg(*student, "train.dagger_temperature=0.5",
+                           f"train.dagger_data={tmp_path / 'a' / 'dagger'}"), tmp_path / "b")
+    assert calls == [] and again["labelled_states"] == first["labelled_states"]
+    assert again["frames"] == first["frames"]
+    with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
+        imitation.load_rounds(tmp_path / "a" / "dagger", [("agents", "last_move")])

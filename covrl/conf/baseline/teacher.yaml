@@ -9,3 +9,4 @@ name: teacher
 horizon: 30
 bases: [greedy, formation_tree]
 upper_reference: true
+momentum: 0.0             # score bonus per agent repeating its last move (needs env.last_move=true)

@@ -6,7 +6,9 @@ Each agent encodes what it holds itself, one network for every agent:
   through a small CNN;
 - the coarse picture of its own map ``("agents", "coarse_view")``, through a linear layer;
 - its own normalised position, and the task's constants: sensing radius sigma, comm range R
-  (both in cells) and the grid's size.
+  (both in cells) and the grid's size;
+- where ``model.inputs`` holds ``last_move`` (with ``env.last_move=true``), its own previous
+  move, one-hot.
 
 Then ``rounds`` rounds of message passing over the communication links (one round = one
 exchange of messages with the linked team-mates, so ``k`` rounds a step are ``k``
@@ -37,6 +39,7 @@ from covrl.learning.models import ModelConfig, model
 from covrl.learning.models.mlp import ACTIVATIONS
 
 INPUTS = ("local_view", "coarse_view", "position", "alive")  # model.inputs, in any order
+OPTIONAL = ("last_move",)  # model.inputs may add these
 SCALE = 10.0  # cells: sigma, R and the grid's sides enter as numbers of this size
 
 
@@ -58,21 +61,21 @@ def mlp(sizes: list[int], activation: type[nn.Module], last: bool = True) -> nn.
 
 class MessagePassing(nn.Module):
     """Inputs ``local_view [L, N, C, S, S]``, ``coarse_view [L, N, C, c, c]``, ``position
-    [L, N, 2]`` (cells), ``alive [L, N, 1]`` (any leading dims ``L``); out ``[L, N,
-    n_outputs]``."""
+    [L, N, 2]`` (cells), ``alive [L, N, 1]`` and, with ``last_move``, ``last_move [L, N]`` (any
+    leading dims ``L``); out ``[L, N, n_outputs]``."""
 
     def __init__(self, view_side: int, coarse_side: int, channels: int, n_outputs: int,
                  hidden: int, rounds: int, num_cells: list[int], activation: type[nn.Module],
-                 centralized: bool):
+                 centralized: bool, last_move: bool = False):
         super().__init__()
-        self.rounds, self.centralized = rounds, centralized
+        self.rounds, self.centralized, self.last_move = rounds, centralized, last_move
         self.window = nn.Sequential(
             nn.Conv2d(channels, 16, 3, padding=1), activation(),
             nn.Conv2d(16, 32, 3, stride=2, padding=1), activation(),
             nn.Conv2d(32, 32, 3, stride=2, padding=1), activation(), nn.Flatten())
         side = (((view_side + 1) // 2) + 1) // 2  # after the two stride-2 convolutions
-        self.encode = mlp([32 * side * side + channels * coarse_side ** 2 + 6, hidden],
-                          activation)
+        self.encode = mlp([32 * side * side + channels * coarse_side ** 2 + 6
+                           + 5 * last_move, hidden], activation)
         self.message = nn.ModuleList(mlp([hidden + 3, hidden], activation)
                                      for _ in range(rounds))
         self.update = nn.ModuleList(mlp([2 * hidden + 1, hidden], activation, last=False)
@@ -92,7 +95,7 @@ class MessagePassing(nn.Module):
         delta = (position.unsqueeze(-3) - position.unsqueeze(-2)).float()
         return both & ((delta * delta).sum(-1) <= self.comm_d2)
 
-    def forward(self, local_view, coarse_view, position, alive) -> torch.Tensor:
+    def forward(self, local_view, coarse_view, position, alive, last_move=None) -> torch.Tensor:
         lead, n = position.shape[:-2], position.shape[-2]
         local_view = local_view.reshape(-1, n, *local_view.shape[-3:])
         coarse_view = coarse_view.reshape(-1, n, *coarse_view.shape[-3:])
@@ -103,7 +106,10 @@ class MessagePassing(nn.Module):
         q = position.float()
         constants = torch.stack((self.sigma, *(x.expand(n) for x in (
             self.comm_range, self.width, self.height))), -1) / SCALE  # [N, 4]
-        own = torch.cat((q / (size - 1).clamp_min(1), constants.expand(m, n, 4)), -1)
+        own = [q / (size - 1).clamp_min(1), constants.expand(m, n, 4)]
+        if self.last_move:
+            own.append(nn.functional.one_hot(last_move.reshape(m, n).long(), 5).float())
+        own = torch.cat(own, -1)
         window = self.window(local_view.flatten(0, 1)).view(m, n, -1)
         h = self.encode(torch.cat((window, coarse_view.flatten(2), own), -1))  # [M, N, hid]
 
@@ -122,11 +128,15 @@ class MessagePassing(nn.Module):
 @model("gnn", GNNConfig)
 def gnn(env, model_cfg: GNNConfig, in_keys, n_outputs: int, centralized: bool, device):
     """A :class:`MessagePassing` network for ``env``: its inputs are ``model.inputs`` (the
-    four of ``INPUTS``, in any order), its constants the env's sigma, R and grid."""
+    four of ``INPUTS`` and any of ``OPTIONAL``, in any order), its constants the env's sigma,
+    R and grid."""
     names = [key[-1] for key in in_keys]
-    if sorted(names) != sorted(INPUTS):
+    extra = sorted(set(names) - set(INPUTS))
+    if sorted(set(names) & set(INPUTS)) != sorted(INPUTS) or len(set(names)) != len(names) \
+            or set(extra) - set(OPTIONAL):
         raise ValueError(f"model.inputs={names} is not allowed: model=gnn reads exactly "
-                         f"{list(INPUTS)} (with env.view_radius > 0 and env.coarse_size > 0)")
+                         f"{list(INPUTS)} (with env.view_radius > 0 and env.coarse_size > 0), "
+                         f"and may add {list(OPTIONAL)}")
     if not model_cfg.share_params:
         raise ValueError("model.share_params=false is not allowed with model=gnn: its one "
                          "network serves every agent")
@@ -138,9 +148,10 @@ def gnn(env, model_cfg: GNNConfig, in_keys, n_outputs: int, centralized: bool, d
     view, coarse = specs["local_view"].shape, specs["coarse_view"].shape
     net = MessagePassing(view[-1], coarse[-1], view[-3], n_outputs, model_cfg.hidden,
                          model_cfg.rounds, list(model_cfg.num_cells),
-                         ACTIVATIONS[model_cfg.activation], centralized).to(device)
+                         ACTIVATIONS[model_cfg.activation], centralized,
+                         last_move="last_move" in names).to(device)
     fit_to(net, env)
-    return Ordered(net, [names.index(k) for k in INPUTS])
+    return Ordered(net, [names.index(k) for k in (*INPUTS, *extra)])
 
 
 def fit_to(net: MessagePassing, env) -> None:

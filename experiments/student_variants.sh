@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# One change at a time to the decentralised student, each learning the same saved teacher
+# demonstrations (no new labels), two data seeds a cell; scored on validation start states
+# (eval seed 2000, 50 episodes), never on the test seed:
+#   experiments/student_variants.sh <labels dir> <out dir> [variant ...]
+# <labels dir>/demo_seed<s>/dagger holds the rounds of
+#   covrl-train model=gnn env.view_radius=8 env.coarse_size=8 env.shield=true \
+#     env.last_move=true env.sensing_radius=5 env.comm_range=5 train.num_envs=16 \
+#     train.episodes=0 train.dagger_iterations=3 train.dagger_beta=1.0 train.dagger_epochs=1 \
+#     train.seed=<s> hydra.run.dir=<labels dir>/demo_seed<s>
+# Runs two at a time; a finished run (its results.json) is skipped, so it resumes.
+set -euo pipefail
+labels=$1 out=$2
+shift 2
+variants=("${@:-hard last soft soft_last}")
+bin=${BIN:-.venv/bin}
+last="model.inputs=[local_view,coarse_view,position,alive,last_move]"
+soft="train.dagger_temperature=${TAU:-0.1}"
+declare -A extra=([hard]="" [last]="$last" [soft]="$soft" [soft_last]="$soft $last"
+  [no_messages]="model.rounds=0" [long]="train.dagger_epochs=12"
+  [dagger]="train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4")
+run() {  # variant seed
+  local dir="$out/$1_seed$2"
+  [[ -f $dir/results.json ]] && return
+  # shellcheck disable=SC2086
+  $bin/covrl-train model=gnn env.view_radius=8 env.coarse_size=8 env.shield=true \
+    env.last_move=true env.n_agents=4 env.sensing_radius=5 env.comm_range=5 \
+    train.num_envs=16 train.episodes=0 train.dagger_iterations=3 train.dagger_beta=1.0 \
+    train.dagger_data="$labels/demo_seed$2/dagger" train.seed="$2" ${extra[$1]} \
+    logger=csv threads=1 eval.seed=2000 eval.episodes=50 eval.gif=false \
+    hydra.run.dir="$dir" > "$dir.log" 2>&1
+}
+mkdir -p "$out"
+for v in ${variants[*]}; do
+  run "$v" 0 &
+  run "$v" 1 &
+  wait
+done
