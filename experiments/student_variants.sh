@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # One change at a time to the decentralised student, each learning the same saved teacher
 # demonstrations (no new labels), two data seeds a cell; scored on validation start states
-# (eval seed 2000, 50 episodes), never on the test seed:
+# (eval seed 2000, 50 episodes), never on the test seed (journal note 66). Variants: hard
+# (behaviour cloning), soft (soft labels, temperature $TAU, 0.1), last (reads its last move),
+# soft_last, dagger (3 more rounds on the student's own states, one step in 4 labelled):
 #   experiments/student_variants.sh <labels dir> <out dir> [variant ...]
 # <labels dir>/demo_seed<s>/dagger holds the rounds of
 #   covrl-train model=gnn env.view_radius=8 env.coarse_size=8 env.shield=true \
 #     env.last_move=true env.sensing_radius=5 env.comm_range=5 train.num_envs=16 \
 #     train.episodes=0 train.dagger_iterations=3 train.dagger_beta=1.0 train.dagger_epochs=1 \
 #     train.seed=<s> hydra.run.dir=<labels dir>/demo_seed<s>
+# (note 66 adds train.teacher_momentum=0.05 for the demonstrations of a teacher that keeps going)
 # Runs two at a time; a finished run (its results.json) is skipped, so it resumes.
 set -euo pipefail
 labels=$1 out=$2
@@ -17,7 +20,6 @@ bin=${BIN:-.venv/bin}
 last="model.inputs=[local_view,coarse_view,position,alive,last_move]"
 soft="train.dagger_temperature=${TAU:-0.1}"
 declare -A extra=([hard]="" [last]="$last" [soft]="$soft" [soft_last]="$soft $last"
-  [no_messages]="model.rounds=0" [long]="train.dagger_epochs=12"
   [dagger]="train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4")
 run() {  # variant seed
   local dir="$out/$1_seed$2"

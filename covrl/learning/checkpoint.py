@@ -85,6 +85,7 @@ class TrainingCheckpoint:
         self.path, self.cfg = Path(path), cfg
         self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
         self.selection = selection
+        self.imitation: dict = {}  # DAgger's numbers for results.json, kept for a resumed run
 
     def restore(self, resume: str | None) -> tuple[int, int]:
         """Load ``resume`` (or this run's own checkpoint, if it left one); returns
@@ -100,6 +101,7 @@ class TrainingCheckpoint:
         restore_rng_states(saved["rng"])
         self.env.set_rng_state(saved["env_rng"])
         self.selection.load_state_dict(saved.get("selection"))
+        self.imitation = dict(saved.get("imitation", {}))
         return saved["iteration"], saved["frames"]
 
     def save(self, iteration: int, frames: int) -> None:
@@ -107,7 +109,7 @@ class TrainingCheckpoint:
                         loss_module=self.loss_module.state_dict(),
                         optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
                         rng=rng_states(), env_rng=self.env.rng_state(),
-                        selection=self.selection.state_dict(),
+                        selection=self.selection.state_dict(), imitation=self.imitation,
                         config=OmegaConf.to_container(self.cfg, resolve=True))
 
 

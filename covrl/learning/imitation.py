@@ -178,7 +178,7 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
                                            keys, bar, train_cfg.dagger_label_every)
             save_round(folder, k, data, metrics)
         dataset.append(data)
-        frames += metrics.get("dagger/env_steps", data.numel())  # rounds saved before it
+        frames += metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
         labelled += data.numel()
         seconds.append(metrics["dagger/teacher_seconds_per_state"])
         if k < start:

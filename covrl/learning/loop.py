@@ -216,10 +216,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                                     actor, loss_module, optim, selection)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
-    imitation = {}
     if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
-        frames, imitation = dagger(make_train_env(cfg, maps=("z", "awareness")), actor,
-                                   cfg.train, logger, run_dir / "dagger")
+        frames, checkpoint.imitation = dagger(make_train_env(cfg, maps=("z", "awareness")),
+                                              actor, cfg.train, logger, run_dir / "dagger")
         checkpoint.save(iteration, frames)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
@@ -272,6 +271,6 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     selection.apply()  # the selected actor, where the run selects one
     # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
     result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
-    return {**result, **selection.summary(), **imitation, "recipe": cfg.recipe,
+    return {**result, **selection.summary(), **checkpoint.imitation, "recipe": cfg.recipe,
             "frames": frames, "iterations": iteration,
             "dagger_episodes": dagger_episodes(cfg.train)}

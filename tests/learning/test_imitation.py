@@ -137,6 +137,9 @@ def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_pat
     result = train(cfg, tmp_path / "alone")
     assert result["iterations"] == 0 and result["frames"] == cfg.train.num_envs * 12
     train(tiny_cfg(*student, "train.episodes=4"), tmp_path / "ppo")
+    resumed = train(tiny_cfg(*student, "train.episodes=8", "train.resume="
+                             f"{tmp_path / 'ppo' / 'checkpoints' / 'last.pt'}"), tmp_path / "more")
+    assert resumed["labelled_states"] == result["labelled_states"]  # DAgger's, kept
     alone, ppo = (torch.load(tmp_path / d / "checkpoints" / "last.pt", weights_only=False)
                   for d in ("alone", "ppo"))
     assert ppo["iteration"] == 1
