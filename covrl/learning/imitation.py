@@ -5,9 +5,10 @@ Round k runs one episode in each of ``train.num_envs`` envs. At every step (or e
 ``train.dagger_label_every``-th), in every env, the teacher labels the state with its joint
 move, and the move taken is the teacher's with chance ``train.dagger_beta ** k``, the
 student's otherwise; the student drives the steps left unlabelled. Round 0 with every step
-labelled is the teacher's own demonstrations (behaviour cloning). The labelled states of every round so far are kept, and
-after each round the actor learns them again for ``train.dagger_epochs`` passes: the cross
-entropy of its (shield-masked) logits against each working agent's label.
+labelled is the teacher's own demonstrations (behaviour cloning). The labelled states of
+every round so far are kept, and after each round the actor learns them again for
+``train.dagger_epochs`` passes: the cross entropy of its (shield-masked) logits against each
+working agent's label.
 
 With ``train.dagger_temperature`` tau > 0 the target is soft instead: each agent's
 ``softmax(v / tau)`` over the teacher's scores ``v`` of its five moves (the others keeping

@@ -10,8 +10,8 @@ from tensordict.nn import TensorDictModuleBase
 from covrl.baselines.teacher import VALUE
 from covrl.envs import CoverageEnv
 from covrl.envs.grid import HOLD
-from covrl.learning.checkpoint import policy_for
 from covrl.learning import imitation
+from covrl.learning.checkpoint import policy_for
 from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round, targets
 from covrl.learning.loop import train
 from covrl.learning.policy import ACTION, RolloutPolicy, make_actor
