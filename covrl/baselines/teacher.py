@@ -161,13 +161,13 @@ class RolloutTeacher(TensorDictModuleBase):
         was_connected = td.get("connected")[:, 0]  # [B]: a split team may stay split
         allowed = td.get(MASK, None)
         best_score, best_move, best_value = None, None, None
+        last = td.get(LAST_MOVE).unsqueeze(1) if self.momentum else None  # [B, 1, N]
         for k, base in enumerate(self.bases):
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
             total, connected = self.scores(state, moves, k)
             if self.momentum:
-                repeats = moves == td.get(LAST_MOVE).unsqueeze(1)  # [B, C, N]
-                total = total + self.momentum * repeats.sum(-1)
+                total = total + self.momentum * (moves == last).sum(-1)
             ok = connected | ~was_connected.unsqueeze(-1)
             if allowed is not None:
                 legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(

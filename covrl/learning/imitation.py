@@ -169,17 +169,19 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     dataset, frames, labelled, seconds = [], 0, 0, []
     bar = tqdm(total=total, unit="frame", desc="dagger")
     for k in range(rounds):
-        if k < max(len(done), len(given)):  # saved by this run, or by the run it reuses
+        saved = k < max(len(done), len(given))  # by this run, or by the run it reuses
+        if saved:
             data, metrics = done[k] if k < len(done) else given[k]
-            if k >= len(done):
-                save_round(folder, k, data, metrics)
-            bar.update(metrics.get("dagger/env_steps", data.numel()))
         else:
             data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k,
                                            keys, bar, train_cfg.dagger_label_every)
+        if k >= len(done):
             save_round(folder, k, data, metrics)
+        steps = metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
+        if saved:
+            bar.update(steps)
         dataset.append(data)
-        frames += metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
+        frames += steps
         labelled += data.numel()
         seconds.append(metrics["dagger/teacher_seconds_per_state"])
         if k < start:
