@@ -99,6 +99,8 @@ class TrainConfig:
     dagger_label_every: int = MISSING
     dagger_temperature: float = MISSING
     dagger_data: str | None = MISSING
+    dagger_symmetries: bool = MISSING
+    teacher: str = MISSING
     teacher_horizon: int = MISSING
     teacher_bases: list[str] = MISSING
     teacher_momentum: float = MISSING
@@ -231,6 +233,8 @@ def validate(cfg) -> None:
              "train.dagger_data", t.dagger_data, "null or a run's dagger/ folder (with "
              "round_0.pt)")
     bases = sorted(set(BASELINES) - {"teacher"})
+    _require(t.teacher == "rollout" or t.teacher in bases, "train.teacher", t.teacher,
+             f"rollout (the centralised rollout teacher) or one of {bases}")
     _require(len(t.teacher_bases) >= 1 and set(t.teacher_bases) <= set(bases),
              "train.teacher_bases", list(t.teacher_bases), f"a non-empty list of {bases}")
     for key in ("critic_coef", "critic_only_iterations", "dagger_iterations"):
@@ -250,8 +254,9 @@ def validate(cfg) -> None:
         _require(0 <= t[key] <= 1, f"train.{key}", t[key], "in [0, 1]")
     _require(t.clip_epsilon > 0, "train.clip_epsilon", t.clip_epsilon, "> 0")
     _require(t.entropy_coef >= 0, "train.entropy_coef", t.entropy_coef, ">= 0")
-    _require(not cfg.model.no_reversal or cfg.model.prior is not None, "model.no_reversal",
-             cfg.model.no_reversal, "false without model.prior (the rule defers to the prior)")
+    _require(not cfg.model.no_reversal or cfg.env.last_move, "model.no_reversal",
+             cfg.model.no_reversal, "false without env.last_move=true (the rule reads each "
+             "agent's previous move)")
     validate_run(cfg)
 
 

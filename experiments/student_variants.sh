@@ -3,7 +3,10 @@
 # demonstrations (no new labels), two data seeds a cell; scored on validation start states
 # (eval seed 2000, 50 episodes), never on the test seed (journal note 66). Variants: hard
 # (behaviour cloning), soft (soft labels, temperature $TAU, 0.1), last (reads its last move),
-# soft_last, dagger (3 more rounds on the student's own states, one step in 4 labelled):
+# soft_last, dagger (3 more rounds on the student's own states, one step in 4 labelled),
+# last_nomp (last, no message passing: model.rounds=0), last_long (last, 12 passes a round),
+# hard_sym, last_sym (hard, last, each minibatch turned by a symmetry of the grid),
+# hard_nr, dagger_nr (hard, dagger, under the rule model.no_reversal):
 #   experiments/student_variants.sh <labels dir> <out dir> [variant ...]
 # <labels dir>/demo_seed<s>/dagger holds the rounds of
 #   covrl-train model=gnn env.view_radius=8 env.coarse_size=8 env.shield=true \
@@ -20,7 +23,11 @@ bin=${BIN:-.venv/bin}
 last="model.inputs=[local_view,coarse_view,position,alive,last_move]"
 soft="train.dagger_temperature=${TAU:-0.1}"
 declare -A extra=([hard]="" [last]="$last" [soft]="$soft" [soft_last]="$soft $last"
-  [dagger]="train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4")
+  [dagger]="train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4"
+  [last_nomp]="$last model.rounds=0" [last_long]="$last train.dagger_epochs=12"
+  [hard_sym]="train.dagger_symmetries=true" [last_sym]="$last train.dagger_symmetries=true"
+  [hard_nr]="model.no_reversal=true"
+  [dagger_nr]="model.no_reversal=true train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4")
 run() {  # variant seed
   local dir="$out/$1_seed$2"
   [[ -f $dir/results.json ]] && return

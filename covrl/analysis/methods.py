@@ -207,6 +207,9 @@ def ingredients(config: dict) -> tuple[tuple[str, str], ...]:
     return (("hand-written prior", f"{prior} picks the moves (PPO adds logits to +{logit:g} on "
              "its move)" if prior else "none"),
             ("shield", "yes" if env.get("shield") else "no"),
+            ("move rule", ("no undoing its own last move" + (" unless the prior does" if prior
+                                                             else ""))
+             if model.get("no_reversal") else "none"),
             ("shared parameters", "yes" if model.get("share_params") else "no"),
             ("critic input", critic),
             ("reward", str(env.get("reward", base_sections()["env"]["reward"]))),
@@ -228,10 +231,14 @@ def _teacher(train: dict) -> str:
     momentum = train.get("teacher_momentum", 0.0)
     if momentum:
         how += f", teacher momentum {momentum:g}"
+    if train.get("dagger_symmetries", False):
+        how += ", the grid's symmetries"
     tau = train.get("dagger_temperature", 0.0)
     if tau:
         how += f", soft labels at temperature {tau:g}"
-    return f"imitates the centralised teacher ({rounds} rounds, {how}), which only labels"
+    who = train.get("teacher", "rollout")
+    who = "the centralised teacher" if who == "rollout" else f"the {who} baseline"
+    return f"imitates {who} ({rounds} rounds, {how}), which only labels"
 
 
 @cache

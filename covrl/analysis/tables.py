@@ -41,6 +41,7 @@ def summary(method: Method) -> str:
     learned = [] if method.learner == "PPO" else [method.learner]  # PPO: what most runs did
     return ", ".join([*learned, f"{method.prior} prior" if method.prior else "no prior",
                       "shield" if parts["shield"] == "yes" else "no shield",
+                      *(["no reversal"] if parts["move rule"] != "none" else []),
                       "shared" if parts["shared parameters"] == "yes" else "per-agent networks",
                       f"critic: {parts['critic input']}", f"reward: {parts['reward']}",
                       parts["network"]])

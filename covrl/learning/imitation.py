@@ -1,5 +1,6 @@
 """Imitation before reinforcement: DAgger (Ross et al. 2011) with the centralised rollout
-teacher (:mod:`covrl.baselines.teacher`) labelling the states the student visits.
+teacher (:mod:`covrl.baselines.teacher`) labelling the states the student visits; with
+``train.teacher=<baseline>`` a baseline labels instead (how much the teacher's quality matters).
 
 Round k runs one episode in each of ``train.num_envs`` envs. At every step (or every
 ``train.dagger_label_every``-th), in every env, the teacher labels the state with its joint
@@ -15,6 +16,10 @@ With ``train.dagger_temperature`` tau > 0 the target is soft instead: each agent
 the teacher's base move; :mod:`covrl.baselines.teacher`), so near-ties weigh alike and a bad
 move is learnt as bad; tau is in the scores' unit, mean Z summed over the look-ahead.
 
+With ``train.dagger_symmetries`` each minibatch is learnt turned by a random one of the
+grid's symmetries (mirrors and, on a square grid, quarter turns: :mod:`covrl.learning.symmetry`),
+so each labelled state teaches its eight orientations.
+
 Every step of these episodes is an env step of the run (``frames``); the teacher's internal
 look-ahead is compute, reported as its seconds per labelled state. The student acts as the
 evaluation runs it (its most likely allowed move). No controller is consulted at run time:
@@ -24,7 +29,9 @@ Nothing labelled is lost: each round's states are saved in the run's ``dagger/``
 (about 17 KB a state at N = 4 with views of radius 8), and the actor and its optimiser after
 each round's fit; a stopped run goes on from its last finished round. ``train.dagger_data``
 names another run's ``dagger/`` folder whose rounds are taken in place of labelling new
-ones, as many as it holds (e.g. the teacher's demonstrations, learnt by another student).
+ones, as many as it holds (e.g. the teacher's demonstrations, learnt by another student);
+they are read from there, not copied, and the run's own rounds after them are saved in its
+folder under their round numbers.
 """
 
 from __future__ import annotations
@@ -34,12 +41,15 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm import tqdm
 
+from covrl.baselines import BASELINES
 from covrl.baselines.teacher import VALUE, RolloutTeacher
 from covrl.envs.shield import MASK
-from covrl.learning.policy import ACTION, ALIVE, RolloutPolicy
+from covrl.learning.policy import ACTION, ALIVE, BAR, RolloutPolicy
+from covrl.learning.symmetry import random_symmetry, transform
 
 LABEL = ("agents", "label")
 KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
@@ -63,9 +73,12 @@ def labelled_round(env, policy: RolloutPolicy, teacher: RolloutTeacher, beta: fl
                 tick = time.perf_counter()
                 taught = teacher(td)  # it reads the state, and writes its move and its scores
                 label = taught.get(ACTION)
+                value = taught.get(VALUE, None)  # a baseline teacher scores no moves
+                if value is None:
+                    value = torch.full((*label.shape, 5), -torch.inf, device=label.device)
                 labelling += time.perf_counter() - tick
                 agree.append((own == label).float().mean())
-                frames.append(td.select(*keys).set(LABEL, label).set(VALUE, taught.get(VALUE)))
+                frames.append(td.select(*keys).set(LABEL, label).set(VALUE, value))
                 drive = torch.rand(label.shape[0], 1, device=label.device) < beta
                 move = torch.where(drive, label, own)
             td = env.step_mdp(env.step(td.set(ACTION, move)))
@@ -92,26 +105,38 @@ def targets(batch: TensorDictBase, temperature: float) -> torch.Tensor:
 
 
 def imitation_loss(actor, batch: TensorDictBase, temperature: float = 0.0) -> torch.Tensor:
-    """The mean cross entropy of the actor's logits (the moves the shield bars left out)
-    against the teacher's targets (:func:`targets`), over the working agents."""
+    """The mean cross entropy of the actor's logits (the moves the shield or the actor's own
+    rule bars left out) against the teacher's targets (:func:`targets`), over the working
+    agents whose label is allowed (a baseline teacher keeps connectivity its own way, and may
+    choose a move the shield bars; the teacher may undo a move that ``model.no_reversal``
+    bars: no student can take those)."""
     logits = actor[0](batch.copy()).get(("agents", "logits"))
+    allowed = logits > -BAR / 2  # not barred by a rule of the actor (model.no_reversal)
     mask = batch.get(MASK, None)
-    if mask is not None:
-        logits = logits.masked_fill(~mask, -1e9)
-    target = targets(batch, temperature)
+    allowed = allowed if mask is None else allowed & mask
+    logits = logits.masked_fill(~allowed, -1e9)
+    counted = batch.get(ALIVE)[..., 0].float() * \
+        allowed.gather(-1, batch.get(LABEL).unsqueeze(-1))[..., 0]
+    target = targets(batch, temperature) * allowed  # a soft target, over allowed moves
+    target = target / target.sum(-1, keepdim=True).clamp_min(1e-12)
     loss = -(target * torch.log_softmax(logits, -1)).sum(-1)
-    alive = batch.get(ALIVE)[..., 0]
-    return (loss * alive).sum() / alive.sum().clamp_min(1)
+    return (loss * counted).sum() / counted.sum().clamp_min(1)
 
 
-def fit(actor, optim, data: TensorDictBase, train_cfg) -> float:
+def fit(actor, optim, data: TensorDictBase, train_cfg, grid: tuple[int, int] = (0, 0)
+        ) -> float:
     """``train.dagger_epochs`` passes over ``data`` in random minibatches of
-    ``train.minibatch_size`` states; the mean loss of the last pass."""
+    ``train.minibatch_size`` states, each minibatch turned by a random symmetry of the
+    ``grid`` (W, H) with ``train.dagger_symmetries`` (:mod:`covrl.learning.symmetry`); the
+    mean loss of the last pass."""
     size = min(train_cfg.minibatch_size, data.numel())
     losses = []
     for epoch in range(train_cfg.dagger_epochs):
         for index in torch.randperm(data.numel(), device=data.device).split(size):
-            loss = imitation_loss(actor, data[index], train_cfg.dagger_temperature)
+            batch = data[index]
+            if train_cfg.dagger_symmetries:
+                batch = transform(batch, random_symmetry(*grid), *grid)
+            loss = imitation_loss(actor, batch, train_cfg.dagger_temperature)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(actor.parameters(), train_cfg.max_grad_norm)
             optim.step()
@@ -127,10 +152,11 @@ def save_round(folder: Path, k: int, data: TensorDictBase, metrics: dict) -> Non
     tmp.replace(folder / f"round_{k}.pt")  # a stop mid-write leaves no half round
 
 
-def load_rounds(folder: Path, keys: list) -> list[tuple[TensorDictBase, dict]]:
-    """The rounds saved in ``folder``, in order, each with every key of ``keys``."""
+def load_rounds(folder: Path, keys: list, first: int = 0) -> list[tuple[TensorDictBase, dict]]:
+    """The rounds saved in ``folder`` from round ``first`` on, in order, each with every key
+    of ``keys``."""
     rounds = []
-    while (path := folder / f"round_{len(rounds)}.pt").exists():
+    while (path := folder / f"round_{first + len(rounds)}.pt").exists():
         saved = torch.load(path, weights_only=True)
         data = TensorDict.from_dict(saved["data"], batch_size=[saved["size"]])
         missing = [key for key in keys if key not in data.keys(True)]
@@ -141,26 +167,35 @@ def load_rounds(folder: Path, keys: list) -> list[tuple[TensorDictBase, dict]]:
     return rounds
 
 
+def make_teacher(env, train_cfg) -> TensorDictModuleBase:
+    """Who labels: the centralised rollout teacher (``train.teacher=rollout``), or a
+    baseline by name, which writes its move and no scores (soft labels fall back to its
+    move): how much the teacher's quality matters, at the cost of a baseline's step."""
+    if train_cfg.teacher == "rollout":
+        return RolloutTeacher(env, horizon=train_cfg.teacher_horizon,
+                              bases=list(train_cfg.teacher_bases),
+                              momentum=train_cfg.teacher_momentum)
+    return BASELINES[train_cfg.teacher].build(env)
+
+
 def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     """``train.dagger_iterations`` rounds of DAgger on ``env`` (which outputs the maps the
     teacher reads: ``z`` and ``awareness``), the rounds and the actor after each saved in
     ``folder`` (and taken from it first); returns the env steps taken (frames) and the
     teacher's mean seconds per labelled state, for ``results.json``."""
-    teacher = RolloutTeacher(env, horizon=train_cfg.teacher_horizon,
-                             bases=list(train_cfg.teacher_bases),
-                             momentum=train_cfg.teacher_momentum)
+    teacher = make_teacher(env, train_cfg)
     policy = RolloutPolicy(actor)  # eager: the teacher's look-ahead is the round's cost
     outputs = env.observation_spec.keys(True, True)
     keys = list(dict.fromkeys([*actor.in_keys, *(k for k in KEPT if k in outputs)]))
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)
     rounds = train_cfg.dagger_iterations
     folder.mkdir(parents=True, exist_ok=True)
-    given = load_rounds(Path(train_cfg.dagger_data), actor.in_keys) \
+    given = load_rounds(Path(train_cfg.dagger_data), actor.in_keys)[:rounds] \
         if train_cfg.dagger_data else []
-    done = load_rounds(folder, actor.in_keys)
+    done = load_rounds(folder, actor.in_keys, first=len(given))  # its own, after the given
     fitted = folder / "actor.pt"
     start = 0
-    if done and fitted.exists():  # a stopped run: its actor after its last fitted round
+    if fitted.exists():  # a stopped run: its actor after its last fitted round
         saved = torch.load(fitted, weights_only=True)
         actor.load_state_dict(saved["actor"])
         optim.load_state_dict(saved["optim"])
@@ -168,14 +203,14 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     total = rounds * env.batch_size[0] * env.params.max_steps
     dataset, frames, labelled, seconds = [], 0, 0, []
     bar = tqdm(total=total, unit="frame", desc="dagger")
+    saved_rounds = given + done  # the run it reuses (not copied), then its own
     for k in range(rounds):
-        saved = k < max(len(done), len(given))  # by this run, or by the run it reuses
+        saved = k < len(saved_rounds)
         if saved:
-            data, metrics = done[k] if k < len(done) else given[k]
+            data, metrics = saved_rounds[k]
         else:
             data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k,
                                            keys, bar, train_cfg.dagger_label_every)
-        if k >= len(done):
             save_round(folder, k, data, metrics)
         steps = metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
         if saved:
@@ -187,7 +222,8 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
         if k < start:
             continue
         metrics = dict(metrics)
-        metrics["dagger/loss"] = fit(actor, optim, torch.cat(dataset), train_cfg)
+        metrics["dagger/loss"] = fit(actor, optim, torch.cat(dataset), train_cfg,
+                                     env.params.grid_size)
         torch.save({"actor": actor.state_dict(), "optim": optim.state_dict(), "rounds": k + 1},
                    folder / "actor.pt.tmp")
         (folder / "actor.pt.tmp").replace(fitted)

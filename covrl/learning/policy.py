@@ -37,6 +37,35 @@ LAST_MOVE = ("agents", "last_move")  # the env's last_move option: each agent's 
 BAR = 1e4  # taken off a barred move's logit: never its argmax, sampled with p < e^-1000
 
 
+def bar_reversal(logits: torch.Tensor, last_move: torch.Tensor, back: torch.Tensor,
+                 unless: torch.Tensor | None = None) -> torch.Tensor:
+    """``logits`` with ``BAR`` taken off each agent's move that undoes its last move
+    (``back``: :data:`~covrl.envs.grid.OPPOSITE` as a tensor; holding undoes nothing), unless
+    that move is ``unless``'s (a prior's move)."""
+    undo = back[last_move]
+    barred = undo != HOLD if unless is None else (undo != unless) & (undo != HOLD)
+    return logits - BAR * (nn.functional.one_hot(undo, logits.shape[-1]) * barred.unsqueeze(-1))
+
+
+class NoReversal(TensorDictModuleBase):
+    """A network's logits with the move that undoes the agent's own last move barred
+    (``model.no_reversal`` without a prior): a deterministic policy whose view hardly changes
+    between two steps otherwise falls into a two-step cycle. A hand-written rule on the
+    moves, like the shield, not a controller; every report names it."""
+
+    def __init__(self, logits: TensorDictModule):
+        super().__init__()
+        self.logits = logits
+        self.in_keys = list(dict.fromkeys([*logits.in_keys, LAST_MOVE]))
+        self.out_keys = list(logits.out_keys)
+        self.register_buffer("back", torch.tensor(OPPOSITE), persistent=False)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        key = self.logits.out_keys[0]
+        logits = self.logits(td.select(*self.logits.in_keys)).get(key)
+        return td.set(key, bar_reversal(logits, td.get(LAST_MOVE), self.back))
+
+
 class ResidualLogits(TensorDictModuleBase):
     """The network's logits plus ``bonus`` on the move ``prior`` (a baseline) takes:
     ``logits + bonus * one_hot(prior's move)`` (residual policy learning, Silver et al. 2018).
@@ -68,10 +97,7 @@ class ResidualLogits(TensorDictModuleBase):
         logits = self.logits(td.select(*self.logits.in_keys)).get(key)
         logits = logits + self.bonus * nn.functional.one_hot(move, logits.shape[-1])
         if self.no_reversal:
-            back = self.back[td.get(LAST_MOVE)]
-            barred = (back != move) & (back != HOLD)
-            logits = logits - BAR * (nn.functional.one_hot(back, logits.shape[-1]) *
-                                     barred.unsqueeze(-1))
+            logits = bar_reversal(logits, td.get(LAST_MOVE), self.back, unless=move)
         return td.set(key, logits).set(PRIOR_ACTION, move)
 
 
@@ -83,6 +109,10 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
     logits = TensorDictModule(network(env, model_cfg, n_actions, False, device),
                               in_keys=inputs_of(env, model_cfg)[0],
                               out_keys=[("agents", "logits")])
+    no_reversal = model_cfg.no_reversal
+    if no_reversal and LAST_MOVE not in env.observation_spec.keys(True):
+        raise ValueError("model.no_reversal=true is not allowed without env.last_move=true "
+                         "(the rule reads each agent's previous move)")
     if model_cfg.prior is not None:
         if model_cfg.prior not in BASELINES:
             raise ValueError(f"model.prior={model_cfg.prior!r} is not allowed: model.prior "
@@ -90,12 +120,10 @@ def make_actor(env, model_cfg, device) -> ProbabilisticActor:
         if not model_cfg.prior_logit > 0:
             raise ValueError(f"model.prior_logit={model_cfg.prior_logit!r} is not allowed: "
                              f"model.prior_logit must be > 0")
-        no_reversal = model_cfg.no_reversal
-        if no_reversal and LAST_MOVE not in env.observation_spec.keys(True):
-            raise ValueError("model.no_reversal=true is not allowed without env.last_move=true "
-                             "(the rule reads each agent's previous move)")
         logits = ResidualLogits(logits, BASELINES[model_cfg.prior].build(env),
                                 model_cfg.prior_logit, no_reversal)
+    elif no_reversal:
+        logits = NoReversal(logits)
     masked = MASK in env.observation_spec.keys(True)
     return ProbabilisticActor(
         module=logits,

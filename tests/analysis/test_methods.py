@@ -73,8 +73,12 @@ def test_labels_titles_and_ingredients_come_from_the_config(recipe_config):
     parts = dict(tree.ingredients)
     assert parts == {"hand-written prior": "formation_tree picks the moves (PPO adds logits "
                                            "to +3 on its move)",
-                     "shield": "yes", "shared parameters": "yes", "critic input": "global state",
+                     "shield": "yes",
+                     "move rule": "no undoing its own last move unless the prior does",
+                     "shared parameters": "yes", "critic input": "global state",
                      "reward": "awareness", "network": "64-64", "teacher": "none"}
+    shared = dict(method_of({"config": recipe_config("shield_shared_v1", "ippo")}).ingredients)
+    assert shared["shield"] == "yes" and shared["move rule"] == "none"
     paper = method_of({"config": recipe_config("paper", "ippo")})
     assert paper.title == "PPO (paper, IPPO)"
     assert dict(paper.ingredients)["critic input"] == "own inputs"
@@ -100,6 +104,10 @@ def test_a_student_is_labelled_by_how_it_learned_and_its_network(recipe_config):
     assert parts["teacher"].startswith("imitates the centralised teacher (6 rounds, DAgger, "
                                        "beta 0.5)")
     assert parts["hand-written prior"] == "none"
+    config["train"]["teacher"] = "greedy"
+    assert dict(method_of({"config": config}).ingredients)["teacher"].startswith(
+        "imitates the greedy baseline (6 rounds")
+    config["train"]["teacher"] = "rollout"
     config["train"]["episodes"] = 100
     assert method_of({"config": config}).title == "DAgger + PPO (custom, IPPO)"
     config["train"]["dagger_beta"] = 1.0

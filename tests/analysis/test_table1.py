@@ -28,8 +28,8 @@ def test_the_compact_table_leads_with_paper_best_baseline_and_each_method(sweep,
     assert row_cells(table, "| 6 | 7 | 5 |") == ["6", "7", "5", "**0.746 / 31.9**", "—", "—", "—"]
     legend = table.split("## What each method is")[1]
     assert row_cells(legend, "| paper IPPO |") == [
-        "paper IPPO", "PPO (paper, IPPO)", "none", "no", "no", "own inputs", "paper", "256-256",
-        "none"]
+        "paper IPPO", "PPO (paper, IPPO)", "none", "no", "none", "no", "own inputs", "paper",
+        "256-256", "none"]
     assert "Baselines (hand-written controllers of `covrl/baselines/`, nothing learned): " \
         "greedy." in legend
     assert "[table1_full.md](table1_full.md)" in table and "Stallworth IV" in table
@@ -78,8 +78,8 @@ def test_a_run_of_no_recipe_is_kept_as_custom_with_its_ingredients(tmp_path, mak
     edit_result(odd, lambda r: r["config"]["train"].update(lr=0.0003))
     make_run(tmp_path, "formation", "formation")
     table, full = tables(tmp_path, {})
-    label = ("custom MAPPO (formation_local prior, shield, shared, critic: all agents' inputs, "
-             "reward: awareness, 64-64)")
+    label = ("custom MAPPO (formation_local prior, shield, no reversal, shared, critic: all "
+             "agents' inputs, reward: awareness, 64-64)")
     assert f"| paper IPPO | {label} |" in table.splitlines()[4]
     assert row_cells(full, f"| 4 | 5 | 15 | {label} |")[7] == "**0.7000 ± 0.0000ᵉ**"
     assert "| formation (baseline) |" in full

@@ -9,7 +9,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.baselines.teacher import VALUE
 from covrl.envs import CoverageEnv
-from covrl.envs.grid import HOLD
+from covrl.envs.grid import EAST, HOLD, NORTH, SOUTH, WEST
 from covrl.learning import imitation
 from covrl.learning.checkpoint import policy_for
 from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round, targets
@@ -64,7 +64,7 @@ def test_every_kth_step_is_labelled_and_the_student_drives_the_others(cfg_of):
     assert not (position[:, 0] == position[:, 1]).all()  # the student moved in between
 
 
-def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents():
+def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents_and_labels():
     class Zeros(TensorDictModuleBase):
         in_keys, out_keys = [LABEL], [("agents", "logits")]
 
@@ -78,6 +78,9 @@ def test_the_loss_is_the_cross_entropy_over_allowed_moves_of_working_agents():
     assert imitation_loss([Zeros()], batch).item() == pytest.approx((math.log(3) + math.log(5)) / 2)
     batch["agents", "alive"][0, 1] = False  # a failed agent is not imitated
     assert imitation_loss([Zeros()], batch).item() == pytest.approx(math.log(3))
+    batch["agents", "alive"][0, 1] = True
+    batch[LABEL][0, 0] = 2  # a move the shield bars (a baseline teacher's) is not imitated
+    assert imitation_loss([Zeros()], batch).item() == pytest.approx(math.log(5))
 
 
 def test_soft_targets_are_the_softmax_of_the_teachers_scores():
@@ -104,6 +107,50 @@ def test_fitting_learns_the_labels(cfg_of):
     with torch.no_grad():
         chosen = actor[0](data.copy())["agents", "logits"].argmax(-1)
     assert (chosen == HOLD).all()
+
+
+def test_fitting_with_the_symmetries_learns_each_state_turned(cfg_of, monkeypatch):
+    """Each minibatch comes turned by one of the grid's eight symmetries: an east label is
+    learnt as each of the four directions, with the state turned alike; without, as east."""
+    env = CoverageEnv(num_envs=1, n_agents=2, seed=0, **VIEWS)
+    actor = student(cfg_of, env)
+    data, _ = labelled_round(env, RolloutPolicy(actor), Holds(), 1.0,
+                             [*actor.in_keys, ("agents", "alive")])
+    data = data[:1].set(LABEL, torch.full((1, 2), EAST))
+    seen = []
+    monkeypatch.setattr(imitation, "imitation_loss", lambda a, batch, t: seen.append(
+        (int(batch[LABEL][0, 0]), batch["agents", "position"][0])) or
+        imitation_loss(a, batch, t))
+    optim = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    for symmetries, labels in ((False, {EAST}), (True, {NORTH, SOUTH, EAST, WEST})):
+        seen.clear()
+        train_cfg = cfg_of("train.dagger_epochs=64", f"train.dagger_symmetries={symmetries}").train
+        fit(actor, optim, data, train_cfg, (8, 8))
+        assert {label for label, _ in seen} == labels
+        east = data["agents", "position"][0]
+        for label, position in seen:
+            if label == WEST:  # the mirror in x, or the mirror in x and y (y then too)
+                assert torch.equal(position[:, 0], 7 - east[:, 0])
+
+
+def test_a_baseline_teacher_labels_with_its_own_move_and_scores_none(cfg_of):
+    """``train.teacher=greedy``: the labels of demonstrations are greedy's moves on those
+    states, and the soft target falls back to them (greedy scores no moves)."""
+    from omegaconf import OmegaConf
+
+    from covrl.baselines import BASELINES
+    env = CoverageEnv(num_envs=2, n_agents=3, seed=0, maps=["z"], **VIEWS)
+    actor = student(cfg_of, env)
+    train_cfg = OmegaConf.create({"teacher": "greedy"})
+    teacher = imitation.make_teacher(env, train_cfg)
+    keys = [*actor.in_keys, ("agents", "alive"), ("agents", "z")]
+    data, _ = labelled_round(env, RolloutPolicy(actor), teacher, 1.0, keys)
+    greedy = BASELINES["greedy"].build(env)
+    again = greedy(data.select(("agents", "z"), ("agents", "position"), ("agents", "alive"))
+                   .clone())
+    assert torch.equal(again[ACTION], data[LABEL])
+    assert torch.isinf(data[VALUE]).all()
+    assert torch.equal(targets(data, 0.5), torch.nn.functional.one_hot(data[LABEL], 5).float())
 
 
 def test_a_dagger_run_counts_its_episodes_and_labelled_states(tmp_path, tiny_cfg):
@@ -145,6 +192,7 @@ def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_pat
     assert ppo["iteration"] == 1
     assert all(torch.equal(alone["actor"][k], ppo["actor"][k]) for k in alone["actor"])
     for override, key in (("train.teacher_bases=[teacher]", "train.teacher_bases"),
+                          ("train.teacher=teacher", "train.teacher"),
                           ("train.dagger_beta=1.5", "train.dagger_beta"),
                           ("train.dagger_iterations=0", "train.episodes")):
         with pytest.raises(ValueError, match=key):
@@ -183,5 +231,14 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
                            f"train.dagger_data={tmp_path / 'a' / 'dagger'}"), tmp_path / "b")
     assert calls == [] and again["labelled_states"] == first["labelled_states"]
     assert again["frames"] == first["frames"]
+    assert not (tmp_path / "b" / "dagger" / "round_0.pt").exists()  # read there, not copied
+    calls.clear()  # two more rounds of its own on the two reused: saved from round 2 on
+    more = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+            "train.dagger_iterations=4", "train.teacher_horizon=2",
+            "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=0.5")
+    train(tiny_cfg(*more, f"train.dagger_data={tmp_path / 'a' / 'dagger'}"), tmp_path / "c")
+    assert len(calls) == 2
+    assert sorted(p.name for p in (tmp_path / "c" / "dagger").glob("round_*")) == [
+        "round_2.pt", "round_3.pt"]
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
         imitation.load_rounds(tmp_path / "a" / "dagger", [("agents", "last_move")])

@@ -71,7 +71,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.gamma=1.5", "train.gamma"), ("model.activation=gelu", "model.activation"),
     ("env.grid_size=[3,3,3]", "env.grid_size"), ("eval.episodes=0", "eval.episodes"),
     ("train.reward_scale=0", "train.reward_scale"),
-    ("model.no_reversal=true", "model.no_reversal"),  # a rule that defers to no prior
+    ("model.no_reversal=true", "model.no_reversal"),  # a rule that reads no last move
     ("model.inputs=[]", "model.inputs"), ("model.name=cnn", "model.name"),
     ("model.prior=nobody", "model.prior"), ("recipe=covrl algo=ippo", "algo"),
     ("train.critic_coef=-1", "train.critic_coef"),

@@ -12,6 +12,7 @@ from covrl.learning.policy import (
     LAST_MOVE,
     PRIOR_ACTION,
     ROLLOUT_PRIOR,
+    NoReversal,
     ResidualLogits,
     RolloutPolicy,
     make_actor,
@@ -219,6 +220,25 @@ def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(c
     torch.testing.assert_close(barred_logits, expected)
     with pytest.raises(ValueError, match="env.last_move"):
         make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")
+
+
+def test_no_reversal_without_a_prior_bars_every_undoing_move(cfg_of):
+    """Without a prior the rule bars the move that undoes each agent's last move wherever
+    the last move was not hold, and changes no other logit."""
+    env = CoverageEnv(num_envs=8, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
+                      comm_range=4.0, shield=True, seed=0, compile=False, last_move=True)
+    barring = make_actor(env, cfg_of("recipe=shield_shared_v1", "model.no_reversal=true").model,
+                         "cpu")
+    rule = next(m for m in barring.modules() if isinstance(m, NoReversal))
+    td = env.reset()
+    last = torch.randint(0, 5, td[LAST_MOVE].shape, generator=torch.Generator().manual_seed(1))
+    td.set(LAST_MOVE, last)
+    with torch.no_grad():
+        barred = rule(td.clone())["agents", "logits"]
+        free = rule.logits(td.clone())["agents", "logits"]
+    back = torch.tensor([1, 0, 3, 2, 4])[last]
+    expected = free - BAR * torch.nn.functional.one_hot(back, 5) * (last != 4).unsqueeze(-1)
+    torch.testing.assert_close(barred, expected)
 
 
 @pytest.mark.parametrize("recipe", ["covrl", "paper"])

@@ -12,7 +12,7 @@ activation: relu          # relu | tanh
 share_params: true        # one network for every agent (model=gnn has no other way)
 prior: null               # null: no hand-written controller (a baseline's name: a residual on it)
 prior_logit: 3.0
-no_reversal: false
+no_reversal: false         # true: no undoing the own last move (unless the prior does; needs env.last_move)
 critic_state: false       # true: MAPPO's critic reads the env's global state
 rounds: 2                 # message-passing rounds a step = communication rounds a step
 hidden: 128               # each agent's state and message width

@@ -9,5 +9,5 @@ activation: relu          # relu | tanh
 share_params: false       # false: one network per agent, as in the paper
 prior: null               # a baseline (formation, greedy ...): a residual policy on its moves (reads what it reads); null: off
 prior_logit: 3.0          # added to the logit of the prior's move (model.prior only)
-no_reversal: false        # model.prior only: no undoing the own last move unless the prior does (needs env.last_move)
+no_reversal: false        # true: no undoing the own last move (with model.prior: unless the prior does; needs env.last_move)
 critic_state: false       # true: MAPPO's critic reads the env's global state (all positions, the team's map) instead of every agent's inputs; IPPO's critic keeps its own
