@@ -193,52 +193,37 @@ def test_a_bad_prior_is_refused(cfg_of, override, match):
         make_actor(CoverageEnv(n_agents=2, shield=True), model, "cpu")
 
 
-def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(cfg_of):
+@pytest.mark.parametrize("prior", [None, "formation_local"])
+def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(prior, cfg_of):
     """model.no_reversal: the move that undoes an agent's last move (north <-> south,
-    east <-> west) loses BAR from its logit, except where the prior takes that move or the
-    last move was hold; every other logit is the residual's. Refused without env.last_move."""
-    overrides = ("recipe=formation_residual_v1", "model.prior=formation_local",
+    east <-> west) loses BAR from its logit, except where the last move was hold or a prior
+    takes that move; every other logit is the network's (or the residual's). Refused without
+    env.last_move."""
+    overrides = ("recipe=formation_residual_v1", f"model.prior={prior or 'null'}",
                  "model.no_reversal=true")
     kwargs = dict(num_envs=64, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
                   comm_range=4.0, shield=True, seed=0, compile=False)
     env = CoverageEnv(**kwargs, last_move=True)
     actor = make_actor(env, cfg_of(*overrides).model, "cpu")
-    residual = next(m for m in actor.modules() if isinstance(m, ResidualLogits))
+    rule = next(m for m in actor.modules() if isinstance(m, ResidualLogits | NoReversal))
     td = env.reset()
     last = torch.randint(0, 5, td[LAST_MOVE].shape, generator=torch.Generator().manual_seed(0))
     td.set(LAST_MOVE, last)
     with torch.no_grad():
-        barred_logits = residual(td.clone())["agents", "logits"]
-        residual.no_reversal = False
-        free = residual(td.clone())
-    move = free[PRIOR_ACTION]
+        barred_logits = rule(td.clone())["agents", "logits"]
+        if prior:
+            rule.no_reversal = False
+            free = rule(td.clone())
+        else:
+            free = rule.logits(td.clone())
     back = torch.tensor([1, 0, 3, 2, 4])[last]
-    barred = (back != move) & (last != 4)
+    barred = (back != free[PRIOR_ACTION]) & (last != 4) if prior else last != 4
     assert barred.any() and (~barred).any()
     expected = free["agents", "logits"] - BAR * torch.nn.functional.one_hot(back, 5) * \
         barred.unsqueeze(-1)
     torch.testing.assert_close(barred_logits, expected)
     with pytest.raises(ValueError, match="env.last_move"):
         make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")
-
-
-def test_no_reversal_without_a_prior_bars_every_undoing_move(cfg_of):
-    """Without a prior the rule bars the move that undoes each agent's last move wherever
-    the last move was not hold, and changes no other logit."""
-    env = CoverageEnv(num_envs=8, n_agents=3, grid_size=(12, 12), sensing_radius=2.0,
-                      comm_range=4.0, shield=True, seed=0, compile=False, last_move=True)
-    barring = make_actor(env, cfg_of("recipe=shield_shared_v1", "model.no_reversal=true").model,
-                         "cpu")
-    rule = next(m for m in barring.modules() if isinstance(m, NoReversal))
-    td = env.reset()
-    last = torch.randint(0, 5, td[LAST_MOVE].shape, generator=torch.Generator().manual_seed(1))
-    td.set(LAST_MOVE, last)
-    with torch.no_grad():
-        barred = rule(td.clone())["agents", "logits"]
-        free = rule.logits(td.clone())["agents", "logits"]
-    back = torch.tensor([1, 0, 3, 2, 4])[last]
-    expected = free - BAR * torch.nn.functional.one_hot(back, 5) * (last != 4).unsqueeze(-1)
-    torch.testing.assert_close(barred, expected)
 
 
 @pytest.mark.parametrize("recipe", ["covrl", "paper"])
