@@ -7,7 +7,7 @@
 # last_nomp (last, no message passing: model.rounds=0), last_long (last, 12 passes a round),
 # hard_sym, last_sym (hard, last, each minibatch turned by a symmetry of the grid),
 # hard_nr, dagger_nr, soft_nr (hard, dagger, soft, under the rule model.no_reversal),
-# hard_nr_long (hard_nr with 12 passes a round):
+# hard_nr_long (hard_nr with 12 passes a round), soft_nr_nomp (soft_nr, no message passing):
 #   experiments/student_variants.sh <labels dir> <out dir> [variant ...]
 # <labels dir>/demo_seed<s>/dagger holds the rounds of
 #   covrl-train model=gnn env.view_radius=8 env.coarse_size=8 env.shield=true \
@@ -28,7 +28,7 @@ declare -A extra=([hard]="" [last]="$last" [soft]="$soft" [soft_last]="$soft $la
   [last_nomp]="$last model.rounds=0" [last_long]="$last train.dagger_epochs=12"
   [hard_sym]="train.dagger_symmetries=true" [last_sym]="$last train.dagger_symmetries=true"
   [hard_nr]="model.no_reversal=true" [hard_nr_long]="model.no_reversal=true train.dagger_epochs=12"
-  [soft_nr]="model.no_reversal=true $soft"
+  [soft_nr]="model.no_reversal=true $soft" [soft_nr_nomp]="model.no_reversal=true $soft model.rounds=0"
   [dagger_nr]="model.no_reversal=true train.dagger_iterations=6 train.dagger_beta=0.5 train.dagger_label_every=4")
 run() {  # variant seed
   local dir="$out/$1_seed$2"
