@@ -123,8 +123,7 @@ def imitation_loss(actor, batch: TensorDictBase, temperature: float = 0.0) -> to
     return (loss * counted).sum() / counted.sum().clamp_min(1)
 
 
-def fit(actor, optim, data: TensorDictBase, train_cfg, grid: tuple[int, int] = (0, 0)
-        ) -> float:
+def fit(actor, optim, data: TensorDictBase, train_cfg, grid: tuple[int, int]) -> float:
     """``train.dagger_epochs`` passes over ``data`` in random minibatches of
     ``train.minibatch_size`` states, each minibatch turned by a random symmetry of the
     ``grid`` (W, H) with ``train.dagger_symmetries`` (:mod:`covrl.learning.symmetry`); the
@@ -205,16 +204,14 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     bar = tqdm(total=total, unit="frame", desc="dagger")
     saved_rounds = given + done  # the run it reuses (not copied), then its own
     for k in range(rounds):
-        saved = k < len(saved_rounds)
-        if saved:
+        if k < len(saved_rounds):
             data, metrics = saved_rounds[k]
-        else:
+            bar.update(metrics.get("dagger/env_steps", data.numel()))
+        else:  # labelled_round moves the bar itself
             data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k,
                                            keys, bar, train_cfg.dagger_label_every)
             save_round(folder, k, data, metrics)
         steps = metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
-        if saved:
-            bar.update(steps)
         dataset.append(data)
         frames += steps
         labelled += data.numel()

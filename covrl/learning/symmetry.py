@@ -20,11 +20,13 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from covrl.baselines.teacher import LAST_MOVE, VALUE
 from covrl.envs.grid import MOVES
+from covrl.envs.shield import MASK
 
 FLIP_X, FLIP_Y, SWAP = 1, 2, 4  # a symmetry is a bit mask of these, applied in this order
-MOVE_KEYS = (("agents", "label"), ("agents", "last_move"))  # hold move indices
-MOVE_AXIS_KEYS = (("agents", "action_mask"), ("agents", "teacher_value"))  # [..., 5] over moves
+MOVE_KEYS = (("agents", "label"), LAST_MOVE)  # hold move indices (imitation's LABEL first)
+MOVE_AXIS_KEYS = (MASK, VALUE)  # [..., 5] over the moves
 
 
 def symmetries(width: int, height: int) -> list[int]:
@@ -85,7 +87,7 @@ def transform(batch: TensorDictBase, symmetry: int, width: int, height: int) -> 
     return out
 
 
-def random_symmetry(width: int, height: int, generator: torch.Generator | None = None) -> int:
-    """One of :func:`symmetries`, uniformly."""
+def random_symmetry(width: int, height: int) -> int:
+    """One of :func:`symmetries`, uniformly (torch's default generator)."""
     choices = symmetries(width, height)
-    return choices[int(torch.randint(len(choices), (1,), generator=generator))]
+    return choices[int(torch.randint(len(choices), (1,)))]

@@ -102,7 +102,7 @@ def test_fitting_learns_the_labels(cfg_of):
     train_cfg = cfg_of("train.dagger_epochs=30", "train.minibatch_size=8").train
     optim = torch.optim.Adam(actor.parameters(), lr=1e-2)
     before = imitation_loss(actor, data).item()
-    fit(actor, optim, data, train_cfg)
+    fit(actor, optim, data, train_cfg, (8, 8))
     assert imitation_loss(actor, data).item() < before / 10
     with torch.no_grad():
         chosen = actor[0](data.copy())["agents", "logits"].argmax(-1)
