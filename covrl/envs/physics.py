@@ -131,46 +131,112 @@ def sense(position: torch.Tensor, width: int, height: int, sense_d2,
     return disk.unflatten(-1, (height, width))
 
 
-def _links(neighbourhood: torch.Tensor, extra: int):
-    """``(offset, linked)`` for each cyclic agent offset: ``linked[b, i]`` says whether agent
-    ``(i + offset) % N`` is in N_i, shaped ``[B, N, 1, ...]`` (``extra`` ones) to broadcast.
+class Links(NamedTuple):
+    """Each agent's neighbours but itself, as lists: ``index [B, N, D]`` names agents and
+    ``valid [B, N, D]`` says which entries are links; the others pad a shorter list, and
+    name the agent itself."""
 
-    Walking the offsets pairs every agent with one other at once, so the neighbourhood ops
-    below are ``[B, N, ...]`` ops and no ``[B, N, N, ...]`` intermediate exists; ``roll``
-    is pure index arithmetic, which ``torch.compile`` fuses into one loop over the cells.
-    """
+    index: torch.Tensor
+    valid: torch.Tensor
+
+
+def links(neighbourhood: torch.Tensor) -> Links:
+    """The lists of a neighbourhood ``[B, N, N]``, each agent's links first, in agent order.
+
+    D is the largest degree in the batch, so the neighbourhood ops below cost
+    ``B * N * (D + 1)`` map reads, not ``B * N * N``: a swarm's agent has a few links
+    whatever N is. Under ``torch.compile``, whose shapes are static, D is N - 1."""
     n = neighbourhood.shape[-1]
-    for offset in range(1, n):
-        linked = neighbourhood.roll(-offset, -1).diagonal(dim1=-2, dim2=-1)
-        yield offset, linked.reshape(*linked.shape, *(1,) * extra)
+    me = torch.arange(n, device=neighbourhood.device)
+    others = neighbourhood & (me.unsqueeze(-1) != me)
+    degree = n - 1 if torch.compiler.is_compiling() else int(others.sum(-1).max())
+    index = torch.sort((~others).to(torch.uint8), stable=True, dim=-1).indices[..., :degree]
+    valid = others.gather(-1, index)
+    return Links(torch.where(valid, index, me.unsqueeze(-1)), valid)
 
 
-def neighbourhood_max(values: torch.Tensor, neighbourhood: torch.Tensor) -> torch.Tensor:
-    """``max_{j in N_i} values_j`` for ``values [B, N, ...]`` and a neighbourhood that holds
-    the diagonal ``[B, N, N]``."""
+def _each_link(links: Links, extra: int):
+    """``(rows, agent, valid)`` for each column d of the lists: ``values[rows, agent]`` is
+    each agent's d-th neighbour's ``[B, N, ...]`` slice (its own where the list is padded),
+    ``valid`` shaped ``[B, N, 1, ...]`` (``extra`` ones) to broadcast over it."""
+    b, n, degree = links.index.shape
+    rows = torch.arange(b, device=links.index.device).unsqueeze(-1)
+    for d in range(degree):
+        yield rows, links.index[..., d], links.valid[..., d].reshape(b, n, *(1,) * extra)
+
+
+def neighbourhood_max(values: torch.Tensor, links: Links) -> torch.Tensor:
+    """``max_{j in N_i} values_j`` for ``values [B, N, ...]``, N_i being ``i`` and its
+    ``links`` (:func:`links`; a padded entry names ``i``, which changes no maximum)."""
     out = values
-    for offset, linked in _links(neighbourhood, values.dim() - 2):
-        out = torch.where(linked, torch.maximum(out, values.roll(-offset, 1)), out)
+    for rows, agent, _ in _each_link(links, values.dim() - 2):
+        out = torch.maximum(out, values[rows, agent])
     return out
 
 
-def _strength(betas, device) -> torch.Tensor:
-    """``beta_i`` of (2) shaped ``[N, 1, 1]`` to broadcast over ``[B, N, H, W]`` maps."""
-    return torch.tensor(betas, device=device, dtype=torch.float32).view(-1, 1, 1)
+def _disk(sense_d2) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(dx, dy, d2)``: every cell offset within the largest of the squared radii, ``[K]``
+    ints each (K is about pi sigma^2)."""
+    r = math.isqrt(max(sense_d2))
+    dy, dx = torch.meshgrid(torch.arange(-r, r + 1), torch.arange(-r, r + 1), indexing="ij")
+    d2 = dx * dx + dy * dy
+    keep = d2 <= max(sense_d2)
+    return dx[keep], dy[keep], d2[keep]
 
 
-def sensing_gain(sensed: torch.Tensor, neighbourhood: torch.Tensor, betas) -> torch.Tensor:
-    """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l,
-    ``[B, N, H, W]``; ``betas``: one strength per agent, ``N`` floats."""
-    strength = _strength(betas, sensed.device)
+def sensing_gain(position: torch.Tensor, links: Links, width: int, height: int, sense_d2,
+                 betas, alive: torch.Tensor | None = None) -> torch.Tensor:
+    """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l
+    (the disks of :func:`sense`: ``sense_d2``, N ints), ``[B, N, H, W]``, N_i being ``i`` and
+    its ``links``; ``betas``: N floats; a failed agent (``alive [B, N]`` False) adds nothing.
+
+    Eager, over the disks' cells (:func:`gain_over_disks`); under ``torch.compile``, over
+    the maps (:func:`gain_over_maps`), which inductor fuses into the step's loop over the
+    cells, where the disks' scattered adds would cost a step three times as much (N = 4,
+    B = 1024). The two are the same sums, in the same order."""
+    if torch.compiler.is_compiling():
+        return gain_over_maps(sense(position, width, height, sense_d2, alive), links, betas)
+    return gain_over_disks(position, links, width, height, sense_d2, betas, alive)
+
+
+def gain_over_maps(sensed: torch.Tensor, links: Links, betas) -> torch.Tensor:
+    """:func:`sensing_gain` from the disks as maps ``sensed [B, N, H, W]``: a pass over the
+    map per link."""
+    strength = torch.tensor(betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
     gain = torch.where(sensed, strength, 0.0)
-    for offset, linked in _links(neighbourhood, sensed.dim() - 2):
-        gain = gain + torch.where(linked & sensed.roll(-offset, 1), strength.roll(-offset, 0),
-                                  0.0)
+    for rows, agent, valid in _each_link(links, sensed.dim() - 2):
+        gain = gain + torch.where(valid & sensed[rows, agent], strength[agent], 0.0)
     return gain
 
 
-def update_awareness(awareness, gain, neighbourhood, alpha):
+def gain_over_disks(position: torch.Tensor, links: Links, width: int, height: int, sense_d2,
+                    betas, alive: torch.Tensor | None = None) -> torch.Tensor:
+    """:func:`sensing_gain` over the disks' cells only: each agent's map receives the cells
+    of its own and its neighbours' disks, added into it (``index_add_``), so the sum costs
+    ``B * N * (D + 1) * pi sigma^2``, not a pass over the map per link."""
+    b, n = position.shape[:2]
+    device = position.device
+    dx, dy, d2 = (t.to(device) for t in _disk(sense_d2))
+    x, y = position[..., :1] + dx, position[..., 1:] + dy  # [B, N, K]: each agent's disk
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    inside = inside & (d2 <= torch.tensor(sense_d2, device=device).unsqueeze(-1))
+    strength = torch.tensor(betas, device=device, dtype=torch.float32).unsqueeze(-1)
+    if alive is not None:
+        inside = inside & alive.unsqueeze(-1)
+    weight = torch.where(inside, strength, 0.0)  # [B, N, K]: s_jl on j's disk
+    cell = y.clamp(0, height - 1) * width + x.clamp(0, width - 1)
+    me = torch.arange(n, device=device).expand(b, n).unsqueeze(-1)
+    sources = torch.cat([me, links.index], -1)  # [B, N, 1 + D]: i, then its list
+    counted = torch.cat([torch.ones_like(me, dtype=torch.bool), links.valid], -1)
+    rows = torch.arange(b, device=device).view(b, 1, 1)
+    weight = weight[rows, sources] * counted.unsqueeze(-1)  # [B, N, 1 + D, K]
+    target = ((rows * n + me) * (width * height)).unsqueeze(-1) + cell[rows, sources]
+    gain = torch.zeros(b * n * width * height, device=device)
+    gain.index_add_(0, target.flatten(), weight.flatten())
+    return gain.view(b, n, height, width)
+
+
+def update_awareness(awareness, gain, links: Links, alpha):
     """Eq. (1): ``(1 - alpha) max_{j in N_i} zeta_j + sum_{j in N_i} s_j`` (``gain``, from
     :func:`sensing_gain`); ``alpha`` a number or a tensor that broadcasts to the maps (one
     per cell ``[H, W]``; 0 for a failed agent, whose map then stays as it is).
@@ -182,15 +248,15 @@ def update_awareness(awareness, gain, neighbourhood, alpha):
     """
     tiny = torch.finfo(awareness.dtype).tiny
     keep = 1.0 - torch.as_tensor(alpha, dtype=awareness.dtype, device=awareness.device)
-    latest = neighbourhood_max(awareness, neighbourhood).clamp_min(tiny / keep)
+    latest = neighbourhood_max(awareness, links).clamp_min(tiny / keep)
     return (keep * latest + gain).clamp_min(tiny)
 
 
-def update_last_visit(last_visit, gain, neighbourhood, step):
+def update_last_visit(last_visit, gain, links: Links, step):
     """Eq. (4): ``k`` where some j in N_i senses the cell now (``gain > 0``: every beta_j is
     positive), else the neighbourhood's latest record. ``step``: [B], the new time index k."""
     now = step.to(last_visit.dtype).view(-1, 1, 1, 1)
-    return torch.where(gain > 0, now, neighbourhood_max(last_visit, neighbourhood))
+    return torch.where(gain > 0, now, neighbourhood_max(last_visit, links))
 
 
 def _tenth_root_coefficients(degree: int = 7) -> tuple[float, ...]:

@@ -14,6 +14,7 @@ from covrl.envs.physics import (
     alive,
     collision_flags,
     exploration_flags,
+    links,
     move,
     resolve_collisions,
     sense,
@@ -46,14 +47,15 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
     else:
         neighbourhood = g.adjacency | ~off_diagonal(p.n_agents, position.device)
 
+    linked = links(neighbourhood)  # each agent's list of links: the ops below read them
     sensed = sense(position, p.width, p.height, p.sense_d2, working)
-    gain = sensing_gain(sensed, neighbourhood, p.betas)
+    gain = sensing_gain(position, linked, p.width, p.height, p.sense_d2, p.betas, working)
     # a failed agent has only itself as neighbour and senses nothing: with no decay its
     # maps (awareness and last-visit record) stay as they were
     decay = p.decay if working is None else \
         torch.as_tensor(p.decay, device=position.device) * working[..., None, None]
-    awareness = update_awareness(state.awareness, gain, neighbourhood, decay)
-    last_visit = update_last_visit(state.last_visit, gain, neighbourhood, k)
+    awareness = update_awareness(state.awareness, gain, linked, decay)
+    last_visit = update_last_visit(state.last_visit, gain, linked, k)
 
     new = CoverageState(position, awareness, last_visit, state.z_sum, k, state.failure_step)
     out = outputs(new, g, p)

@@ -171,35 +171,65 @@ def test_per_agent_values_are_checked(name, value, match):
 def test_awareness_eq1_without_and_with_a_neighbour():
     zeta = torch.full((1, 2, 3, 4), 0.01)
     zeta[0, 1, 2, 3] = 0.5  # only agent 1 knows this cell well
-    sensed = physics.sense(pos((0, 0), (1, 0)), 4, 3, sense_d2=0)  # each senses its own cell
-    alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    gain = physics.sensing_gain(sensed, alone, (1.0, 1.0))
+    two = pos((0, 0), (1, 0))  # each senses its own cell
+    alone = physics.links(torch.eye(2, dtype=torch.bool).unsqueeze(0))
+    gain = physics.sensing_gain(two, alone, 4, 3, (0, 0), (1.0, 1.0))
     new = physics.update_awareness(zeta, gain, alone, alpha=0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.9 * 0.01 + 1)
     assert new[0, 0, 0, 1].item() == pytest.approx(0.009)  # agent 1's cell, unshared
     assert new[0, 0, 2, 3].item() == pytest.approx(0.009)
     assert new[0, 1, 2, 3].item() == pytest.approx(0.45)
-    linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    gain = physics.sensing_gain(sensed, linked, (1.0, 1.0))
+    linked = physics.links(torch.ones(1, 2, 2, dtype=torch.bool))
+    gain = physics.sensing_gain(two, linked, 4, 3, (0, 0), (1.0, 1.0))
     new = physics.update_awareness(zeta, gain, linked, alpha=0.1)
     for i in range(2):  # both maps: both sensed cells, and the max over the pair
         assert new[0, i, 0, 0].item() == pytest.approx(1.009)
         assert new[0, i, 0, 1].item() == pytest.approx(1.009)
         assert new[0, i, 2, 3].item() == pytest.approx(0.45)
-    both = physics.sense(pos((0, 0), (0, 0)), 4, 3, sense_d2=0)
-    gain = physics.sensing_gain(both, linked, (2.0, 2.0))
+    both = pos((0, 0), (0, 0))
+    gain = physics.sensing_gain(both, linked, 4, 3, (0, 0), (2.0, 2.0))
     new = physics.update_awareness(zeta, gain, linked, 0.1)
     assert new[0, 0, 0, 0].item() == pytest.approx(0.009 + 2 * 2.0)  # sum over N_i
-    gain = physics.sensing_gain(both, linked, (2.0, 0.5))
+    gain = physics.sensing_gain(both, linked, 4, 3, (0, 0), (2.0, 0.5))
     new = physics.update_awareness(zeta, gain, linked, 0.1)
     assert new[0, 1, 0, 0].item() == pytest.approx(0.009 + 2.0 + 0.5)  # each its own beta_j
+
+
+@pytest.mark.parametrize("n", [3, 8, 32])
+def test_the_neighbour_lists_give_the_dense_sums_and_maxima(n):
+    """Over the lists of :func:`physics.links`, the gain of (1) is the sum of the neighbours'
+    disks of :func:`physics.sense` (over the disks, as the eager step adds it, and over the
+    maps, as the compiled one does) and the consensus the maximum over the neighbourhood,
+    for random teams, links, radii, strengths and failures (agents at the edges included)."""
+    g = torch.Generator().manual_seed(n)
+    b, w, h = 3, 11, 7
+    position = torch.stack([torch.randint(-1, w + 1, (b, n), generator=g).clamp(0, w - 1),
+                            torch.randint(0, h, (b, n), generator=g)], -1)
+    linked = torch.rand(b, n, n, generator=g) < 0.3
+    neighbourhood = linked | linked.transpose(1, 2) | torch.eye(n, dtype=torch.bool)
+    sense_d2 = tuple(torch.randint(0, 10, (n,), generator=g).tolist())
+    betas = tuple((0.5 + torch.rand(n, generator=g)).tolist())
+    alive = torch.rand(b, n, generator=g) < 0.8
+    lists = physics.links(neighbourhood)
+    assert lists.index.shape[-1] == int((neighbourhood.sum(-1) - 1).max())
+    disks = physics.sense(position, w, h, sense_d2, alive).float() * torch.tensor(
+        betas).view(n, 1, 1)
+    dense = (neighbourhood.float().view(b, n, n, 1, 1) * disks.unsqueeze(1)).sum(2)
+    gain = physics.sensing_gain(position, lists, w, h, sense_d2, betas, alive)  # eager
+    torch.testing.assert_close(gain, dense)
+    sensed = physics.sense(position, w, h, sense_d2, alive)
+    assert torch.equal(physics.gain_over_maps(sensed, lists, betas), gain)  # compiled
+    values = torch.rand(b, n, h, w, generator=g)
+    expected = torch.where(neighbourhood.view(b, n, n, 1, 1), values.unsqueeze(1),
+                           -1.0).amax(2)
+    assert torch.equal(physics.neighbourhood_max(values, lists), expected)
 
 
 def test_a_decay_per_cell_eq1():
     """alpha_l: a cell that must be seen often loses its awareness faster."""
     zeta = torch.full((1, 1, 3, 4), 0.5)
     alpha = [[0.1, 0.5, 0.1, 0.1], [0.1, 0.1, 0.1, 0.1], [0.1, 0.1, 0.1, 0.9]]
-    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    me = physics.links(torch.ones(1, 1, 1, dtype=torch.bool))
     new = physics.update_awareness(zeta, torch.zeros_like(zeta), me, alpha)
     assert new[0, 0, 0, 1].item() == pytest.approx(0.25)
     assert new[0, 0, 2, 3].item() == pytest.approx(0.05)
@@ -223,7 +253,7 @@ def test_a_decay_map_is_read_from_npy_and_checked(tmp_path):
 def test_awareness_is_floored_above_zero():
     zeta = torch.full((1, 1, 2, 2), 1e-37)
     none = torch.zeros(1, 1, 2, 2)
-    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    me = physics.links(torch.ones(1, 1, 1, dtype=torch.bool))
     new = physics.update_awareness(zeta, none, me, alpha=0.999)
     assert (new > 0).all() and new.min().item() == torch.finfo(torch.float32).tiny
 
@@ -233,7 +263,7 @@ def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
     leaves the floor; a sensed cell then gets beta on top of the (tiny) decayed value."""
     tiny = torch.finfo(torch.float32).tiny
     zeta, none = torch.full((1, 1, 2, 2), 0.01), torch.zeros(1, 1, 2, 2)
-    me = torch.ones(1, 1, 1, dtype=torch.bool)
+    me = physics.links(torch.ones(1, 1, 1, dtype=torch.bool))
     for _ in range(1000):
         zeta = physics.update_awareness(zeta, none, me, alpha=0.1)
         assert zeta.min().item() >= tiny
@@ -246,17 +276,17 @@ def test_a_thousand_steps_of_decay_stay_normal_and_sensing_still_adds_beta():
 def test_last_visit_eq4_and_exploration_flags():
     never = torch.full((1, 2, 3, 4), float(NEVER))
     never[0, 1, 2, 3] = 7  # agent 1 saw the far corner at k = 7
-    sensed = physics.sense(pos((0, 0), (3, 0)), 4, 3, sense_d2=0)
+    two = pos((0, 0), (3, 0))
     step = torch.tensor([9])
-    linked = torch.ones(1, 2, 2, dtype=torch.bool)
-    new = physics.update_last_visit(never, physics.sensing_gain(sensed, linked, (1.0, 1.0)), linked,
-                                step)
+    linked = physics.links(torch.ones(1, 2, 2, dtype=torch.bool))
+    gain = physics.sensing_gain(two, linked, 4, 3, (0, 0), (1.0, 1.0))
+    new = physics.update_last_visit(never, gain, linked, step)
     assert new[0, 0, 0, 0] == 9 and new[0, 0, 0, 3] == 9  # a neighbour's visit counts
     assert new[0, 0, 2, 3] == 7  # record shared over the link
     assert new[0, 0, 1, 1] == NEVER
-    alone = torch.eye(2, dtype=torch.bool).unsqueeze(0)
-    new = physics.update_last_visit(never, physics.sensing_gain(sensed, alone, (1.0, 1.0)), alone,
-                                step)
+    alone = physics.links(torch.eye(2, dtype=torch.bool).unsqueeze(0))
+    gain = physics.sensing_gain(two, alone, 4, 3, (0, 0), (1.0, 1.0))
+    new = physics.update_last_visit(never, gain, alone, step)
     assert new[0, 0, 0, 3] == NEVER and new[0, 0, 2, 3] == NEVER
     # e: own sensing of a cell whose record is <= k - h_T
     last = torch.full((1, 1, 3, 4), float(NEVER))

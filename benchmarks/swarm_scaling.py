@@ -1,0 +1,78 @@
+"""How the env's step scales with the team: cost per agent-cell on the default path
+(``CoverageEnv(num_envs=B, n_agents=N, grid_size=(W, W))``, ``compile="auto"``: compiled from
+B = 64 on), random moves, from N = 4 on 30 x 30 (B = 1024) to swarms on large maps, against
+the targets of ``docs/performance.md``. Each time is the median of rounds after warm-up; the
+peak resident memory is the process's, after each case. It prints; it asserts nothing.
+
+    .venv/bin/python benchmarks/swarm_scaling.py            # N = 4, 16, 64 (and 256 with --large)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import time
+
+import torch
+
+from covrl.envs import CoverageEnv
+
+CASES = ((1024, 4, 30), (16, 16, 64), (4, 64, 128), (1, 64, 128))  # (B, N, W)
+LARGE = ((1, 256, 256),)
+RATIO_TARGET = 3.0  # N = 64 on 128 x 128 (B = 4) against N = 4 on 30 x 30 (B = 1024)
+EPISODE_TARGET_S = 60.0  # a 64-agent 128 x 128 episode of 500 steps (B = 1)
+MEMORY_TARGET_GB = 8.0  # N = 256 on 256 x 256, B = 1
+
+
+def seconds_per_step(b: int, n: int, w: int, steps: int, rounds: int) -> float:
+    """Median seconds a step over ``rounds`` blocks of ``steps`` steps."""
+    env = CoverageEnv(num_envs=b, n_agents=n, grid_size=(w, w), sensing_radius=5,
+                      comm_range=5, seed=0)
+    td = env.reset()
+    g = torch.Generator().manual_seed(0)
+    actions = [torch.randint(0, 5, (b, n), generator=g) for _ in range(8)]
+    times = []
+    for r in range(rounds + 1):  # the first: warm-up (and compilation)
+        start = time.perf_counter()
+        for s in range(steps):
+            td["agents", "action"] = actions[s % len(actions)]
+            td = env.step(td)["next"]
+        if r:
+            times.append((time.perf_counter() - start) / steps)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--large", action="store_true", help="also N = 256 on 256 x 256")
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(int(os.environ.get("THREADS", torch.get_num_threads())))
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, load average "
+          f"{os.getloadavg()[0]:.2f}")
+    print(f"{'B':>5} {'N':>4} {'grid':>8} {'ms / step':>10} {'ns / agent-cell':>16} "
+          f"{'peak RSS GB':>12}")
+    cost = {}
+    for b, n, w in CASES + (LARGE if args.large else ()):
+        steps = max(2, min(20, int(2e7 / (b * n * w * w))))
+        t = seconds_per_step(b, n, w, steps, args.rounds)
+        cost[b, n, w] = t / (b * n * w * w)
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+        print(f"{b:>5} {n:>4} {f'{w}x{w}':>8} {t * 1e3:>10.1f} {cost[b, n, w] * 1e9:>16.2f} "
+              f"{rss:>12.2f}", flush=True)
+    ratio = cost[4, 64, 128] / cost[1024, 4, 30]
+    episode = 500 * cost[1, 64, 128] * 64 * 128 * 128
+    print(f"per agent-cell, N = 64 (B = 4) / N = 4 (B = 1024): {ratio:.1f}x, target <= "
+          f"{RATIO_TARGET:g}x: {'PASS' if ratio <= RATIO_TARGET else 'MISS'}")
+    print(f"a 64-agent 128x128 episode of 500 steps (B = 1): {episode:.0f} s, target <= "
+          f"{EPISODE_TARGET_S:g} s: {'PASS' if episode <= EPISODE_TARGET_S else 'MISS'}")
+    if args.large:
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+        print(f"N = 256 on 256x256 (B = 1) stepped; peak RSS {rss:.1f} GB, target <= "
+              f"{MEMORY_TARGET_GB:g} GB: {'PASS' if rss <= MEMORY_TARGET_GB else 'MISS'}")
+
+
+if __name__ == "__main__":
+    main()
