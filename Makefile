@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench table1 clean
+.PHONY: run test bench table1 pretrained clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,11 @@ bench: $(STAMP)
 # Resumable: run it again and it goes on where it stopped (experiments/table1.sh).
 table1: $(STAMP)
 	bash experiments/table1.sh
+
+# The policy shipped in the package, trained again from nothing and written to
+# covrl/data/pretrained.pt (experiments/pretrained.sh; about 30 minutes on 2 cores).
+pretrained: $(STAMP)
+	bash experiments/pretrained.sh
 
 clean:
 	rm -rf $(VENV) outputs multirun runs

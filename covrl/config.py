@@ -98,7 +98,7 @@ class TrainConfig:
     dagger_epochs: int = MISSING
     dagger_label_every: int = MISSING
     dagger_temperature: float = MISSING
-    dagger_data: str | None = MISSING
+    dagger_data: list[str] = MISSING
     dagger_symmetries: bool = MISSING
     teacher: str = MISSING
     teacher_horizon: int = MISSING
@@ -229,9 +229,9 @@ def validate(cfg) -> None:
              ">= 0, and > 0 only with env.last_move=true")
     _require(t.dagger_temperature >= 0, "train.dagger_temperature", t.dagger_temperature,
              ">= 0 (0: the teacher's move)")
-    _require(t.dagger_data is None or (Path(t.dagger_data) / "round_0.pt").exists(),
-             "train.dagger_data", t.dagger_data, "null or a run's dagger/ folder (with "
-             "round_0.pt)")
+    _require(all((Path(folder) / "round_0.pt").exists() for folder in t.dagger_data),
+             "train.dagger_data", list(t.dagger_data), "a list of runs' dagger/ folders (each "
+             "with round_0.pt), [] for none")
     bases = sorted(set(BASELINES) - {"teacher"})
     _require(t.teacher == "rollout" or t.teacher in bases, "train.teacher", t.teacher,
              f"rollout (the centralised rollout teacher) or one of {bases}")

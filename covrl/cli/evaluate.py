@@ -2,7 +2,9 @@
 
 ``covrl-evaluate checkpoint=<path> env.n_agents=6`` runs it with other env values (a policy
 with shared parameters trained on N agents, run on M); ``eval.failures=2`` makes two agents
-of each episode fail at ``eval.failure_step``. Writes ``evaluation.json`` beside the run.
+of each episode fail at ``eval.failure_step``. Writes ``evaluation.json`` beside the run
+(``output=<folder>`` elsewhere). ``checkpoint=pretrained`` scores the policy shipped in the
+package (:mod:`covrl.learning.pretrained`), writing into the Hydra run directory.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from covrl import config as config_module
@@ -31,7 +34,12 @@ def main(cfg: DictConfig) -> None:
     overrides = {k: v for k, v in OmegaConf.to_container(cfg.env).items() if v is not None}
     saved = load_checkpoint(cfg.checkpoint)
     policy, run_cfg = policy_from_checkpoint(saved, cfg.device, overrides)
-    out = Path(cfg.output) if cfg.output else Path(cfg.checkpoint).resolve().parent.parent
+    if cfg.output:
+        out = Path(cfg.output)
+    elif cfg.checkpoint == "pretrained":  # not into the installed package
+        out = Path(HydraConfig.get().runtime.output_dir)
+    else:
+        out = Path(cfg.checkpoint).resolve().parent.parent
     result = evaluate(policy, run_cfg.env, cfg.eval, cfg.device, out)
     result.update(checkpoint=str(cfg.checkpoint), env_overrides=overrides,
                   eval=OmegaConf.to_container(cfg.eval),

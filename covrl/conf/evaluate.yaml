@@ -4,8 +4,8 @@ defaults:
   - eval: default
   - _self_
 
-checkpoint: ???           # path to a checkpoint written by covrl-train (checkpoints/last.pt)
-output: null              # folder for evaluation.json; null: the run dir of the checkpoint
+checkpoint: ???           # a checkpoint written by covrl-train (checkpoints/last.pt); pretrained: the shipped policy
+output: null              # folder for evaluation.json; null: the run dir of the checkpoint (pretrained: hydra's run dir)
 # env.<key>=<value> overrides the checkpoint's env, e.g. env.n_agents=6 (train on N, run on M)
 
 hydra:

@@ -22,6 +22,8 @@ from covrl.learning.policy import RolloutPolicy, make_actor
 FORMAT = 1
 KEYS = ("format", "actor", "loss_module", "optimizer", "iteration", "frames", "rng", "env_rng",
         "selection", "config")
+# the policy shipped in the package (covrl.learning.pretrained), read as checkpoint=pretrained
+PRETRAINED = Path(__file__).resolve().parents[1] / "data" / "pretrained.pt"
 
 
 class CheckpointError(ValueError):
@@ -33,9 +35,10 @@ def save_checkpoint(path: Path, **payload) -> None:
 
 
 def load_checkpoint(path) -> dict:
-    """The checkpoint at ``path``; a :class:`CheckpointError` naming the file and the reason
-    when it is missing, not a checkpoint, truncated, or of another format."""
-    path = Path(path)
+    """The checkpoint at ``path`` (``"pretrained"``: the one shipped in the package); a
+    :class:`CheckpointError` naming the file and the reason when it is missing, not a
+    checkpoint, truncated, or of another format."""
+    path = PRETRAINED if str(path) == "pretrained" else Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
     try:

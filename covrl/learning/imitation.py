@@ -28,10 +28,10 @@ the teacher only labels.
 Nothing labelled is lost: each round's states are saved in the run's ``dagger/`` folder
 (about 17 KB a state at N = 4 with views of radius 8), and the actor and its optimiser after
 each round's fit; a stopped run goes on from its last finished round. ``train.dagger_data``
-names another run's ``dagger/`` folder whose rounds are taken in place of labelling new
-ones, as many as it holds (e.g. the teacher's demonstrations, learnt by another student);
-they are read from there, not copied, and the run's own rounds after them are saved in its
-folder under their round numbers.
+names other runs' ``dagger/`` folders whose rounds are taken in place of labelling new
+ones, as many as they hold, folder after folder (e.g. the teacher's demonstrations, learnt by
+another student; two runs' demonstrations, learnt as one); they are read from there, not
+copied, and the run's own rounds after them are saved in its folder under their round numbers.
 """
 
 from __future__ import annotations
@@ -189,8 +189,8 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)
     rounds = train_cfg.dagger_iterations
     folder.mkdir(parents=True, exist_ok=True)
-    given = load_rounds(Path(train_cfg.dagger_data), actor.in_keys)[:rounds] \
-        if train_cfg.dagger_data else []
+    given = [saved for folder in train_cfg.dagger_data
+             for saved in load_rounds(Path(folder), actor.in_keys)][:rounds]
     done = load_rounds(folder, actor.in_keys, first=len(given))  # its own, after the given
     fitted = folder / "actor.pt"
     start = 0

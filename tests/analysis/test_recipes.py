@@ -11,7 +11,8 @@ def test_every_frozen_recipe_is_composed_in_the_order_each_builds_on_the_last():
     names = [r.name for r in recipes.frozen_recipes()]
     assert names == ["paper", "shield_shared_v1", "formation_residual_v1",
                      "local_residual_wide_v1", "local_residual_v1", "student_dagger_v1",
-                     "tree_residual_ippo_v1", "tree_residual_mappo_v1"]  # covrl.yaml: an alias
+                     "tree_residual_ippo_v1", "tree_residual_mappo_v1",
+                     "student_soft_v1"]  # covrl.yaml: an alias
     assert recipes.algorithms() == ("ippo", "mappo")
 
 
@@ -35,6 +36,10 @@ def test_a_model_override_makes_the_recipes_model_section_that_model():
     assert (model["name"], model["rounds"], model["prior"]) == ("gnn", 2, None)
     assert model["inputs"] == ["local_view", "coarse_view", "position", "alive"]
     assert student.sections["train"]["dagger_iterations"] == 6 and student.algo is None
+    soft = by_name()["student_soft_v1"]
+    assert soft.sections["model"]["name"] == "gnn" and soft.sections["model"]["no_reversal"]
+    assert soft.sections["train"]["dagger_temperature"] == 0.05
+    assert soft.sections["model"]["prior"] is None and soft.sections["env"]["last_move"]
 
 
 def test_algo_pins_and_families():

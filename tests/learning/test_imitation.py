@@ -194,6 +194,7 @@ def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_pat
     for override, key in (("train.teacher_bases=[teacher]", "train.teacher_bases"),
                           ("train.teacher=teacher", "train.teacher"),
                           ("train.dagger_beta=1.5", "train.dagger_beta"),
+                          (f"train.dagger_data=[{tmp_path / 'alone'}]", "train.dagger_data"),
                           ("train.dagger_iterations=0", "train.episodes")):
         with pytest.raises(ValueError, match=key):
             validate(tiny_cfg(*GNN, "train.episodes=0", "train.dagger_iterations=1", override))
@@ -228,7 +229,7 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
 
     calls.clear()
     again = train(tiny_cfg(*student, "train.dagger_temperature=0.5",
-                           f"train.dagger_data={tmp_path / 'a' / 'dagger'}"), tmp_path / "b")
+                           f"train.dagger_data=[{tmp_path / 'a' / 'dagger'}]"), tmp_path / "b")
     assert calls == [] and again["labelled_states"] == first["labelled_states"]
     assert again["frames"] == first["frames"]
     assert not (tmp_path / "b" / "dagger" / "round_0.pt").exists()  # read there, not copied
@@ -236,9 +237,14 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
     more = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
             "train.dagger_iterations=4", "train.teacher_horizon=2",
             "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=0.5")
-    train(tiny_cfg(*more, f"train.dagger_data={tmp_path / 'a' / 'dagger'}"), tmp_path / "c")
+    train(tiny_cfg(*more, f"train.dagger_data=[{tmp_path / 'a' / 'dagger'}]"), tmp_path / "c")
     assert len(calls) == 2
     assert sorted(p.name for p in (tmp_path / "c" / "dagger").glob("round_*")) == [
         "round_2.pt", "round_3.pt"]
+    calls.clear()  # two folders' rounds, one after the other, fill the four rounds
+    twice = train(tiny_cfg(*more, f"train.dagger_data=[{tmp_path / 'a' / 'dagger'},"
+                                  f"{tmp_path / 'a' / 'dagger'}]"), tmp_path / "d")
+    assert calls == [] and twice["labelled_states"] == 2 * first["labelled_states"]
+    assert not list((tmp_path / "d" / "dagger").glob("round_*"))
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
         imitation.load_rounds(tmp_path / "a" / "dagger", [("agents", "last_move")])
