@@ -92,9 +92,16 @@ CONFIGS = [
 ]
 
 
-@pytest.mark.parametrize("config", CONFIGS)
-def test_equals_the_reference_loop(config):
-    b, steps = 3, 30
+SWARMS = [  # many links an agent: the neighbour lists (covrl.envs.physics.links) at length
+    dict(n_agents=32, grid_size=(12, 10), sensing_radius=1.5, comm_range=3.0),
+    dict(n_agents=64, grid_size=(14, 12), sensing_radius=2.0, comm_range=2.5,
+         collision_resolution=False, init="uniform", beta=[0.5 + 0.02 * i for i in range(64)]),
+]
+
+
+@pytest.mark.parametrize("config, b, steps", [*((c, 3, 30) for c in CONFIGS),
+                                              *((c, 2, 20) for c in SWARMS)])
+def test_equals_the_reference_loop(config, b, steps):
     env = CoverageEnv(num_envs=b, max_steps=steps, seed=1, **config)
     td = env.reset()
     ref = ReferenceCoverage(env.params, td["agents", "position"].numpy())
