@@ -17,11 +17,12 @@ from typing import Any
 
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from covrl.baselines import BASELINES
 from covrl.envs.params import CoverageParams
 from covrl.learning.algorithms import ALGOS
+from covrl.learning.imitation import LABELLING
 from covrl.learning.models import MODELS, ModelConfig
 from covrl.learning.models.mlp import ACTIVATIONS
 
@@ -195,6 +196,38 @@ def _require(ok: bool, key: str, value, allowed: str) -> None:
         raise ValueError(f"config {key}={value!r} is not allowed: {key} must be {allowed}")
 
 
+def labelled_otherwise(folder: Path, cfg, first: int) -> tuple[list[str], int]:
+    """The keys in which the run that saved the DAgger rounds of ``folder`` labelled or drove
+    them otherwise than ``cfg`` would, taking them as its rounds ``first, first + 1, ...``:
+    the labelling keys of :data:`covrl.learning.imitation.LABELLING` (the chance that the
+    teacher drove round k, ``dagger_beta ** k``, there and here) and the env's keys but
+    ``compile``, read from the folder's ``labelling.yaml`` (else the run's
+    ``.hydra/config.yaml``); and how many rounds ``folder`` holds. Rounds saved otherwise
+    would make another method than ``cfg`` says."""
+    held = 0
+    while (folder / f"round_{held}.pt").exists():
+        held += 1
+    saved = next((p for p in (folder / "labelling.yaml", folder.parent / ".hydra" / "config.yaml")
+                  if p.exists()), None)
+    if saved is None:
+        return ["its labelling (no labelling.yaml in the folder)"], held
+    theirs = OmegaConf.load(saved)
+    # a key their revision did not have yet had its default's meaning
+    defaults = {s: OmegaConf.load(Path(CONF_DIR) / s / f"{name}.yaml")
+                for s, name in (("train", "default"), ("env", "paper"))}
+    keys = [("train", k) for k in LABELLING if k != "dagger_beta"] + [
+        ("env", k) for k in cfg.env if k != "compile"]
+    differ = [f"{s}.{k}" for s, k in keys
+              if OmegaConf.select(theirs, f"{s}.{k}", default=defaults[s].get(k))
+              != OmegaConf.select(cfg, f"{s}.{k}")]
+    beta, ours = theirs.train.dagger_beta, cfg.train.dagger_beta
+    taken = range(min(held, max(cfg.train.dagger_iterations - first, 0)))
+    if any(beta ** k != ours ** (first + k) for k in taken):
+        differ.append(f"train.dagger_beta ({beta} there: the teacher drove its rounds "
+                      f"{list(taken)} with other chances than this run's rounds would)")
+    return differ, held
+
+
 def validate(cfg) -> None:
     """Ranges the types cannot say; the env checks its own arguments when it is built."""
     t = cfg.train
@@ -232,6 +265,12 @@ def validate(cfg) -> None:
     _require(all((Path(folder) / "round_0.pt").exists() for folder in t.dagger_data),
              "train.dagger_data", list(t.dagger_data), "a list of runs' dagger/ folders (each "
              "with round_0.pt), [] for none")
+    first = 0
+    for folder in t.dagger_data:
+        differ, held = labelled_otherwise(Path(folder), cfg, first)
+        _require(not differ, "train.dagger_data", folder, f"rounds labelled by this run's "
+                 f"teacher, driven as this run would, in its env; that run differs in {differ}")
+        first += held
     bases = sorted(set(BASELINES) - {"teacher"})
     _require(t.teacher == "rollout" or t.teacher in bases, "train.teacher", t.teacher,
              f"rollout (the centralised rollout teacher) or one of {bases}")

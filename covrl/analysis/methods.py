@@ -29,7 +29,9 @@ TASK_KEYS = frozenset({
     ("env", "grid_size"), ("env", "obstacles"), ("env", "failure_prob"), ("env", "beta"),
     ("env", "compile"), ("env", "max_steps"),
     ("train", "seed"), ("train", "resume"), ("train", "checkpoint_every"),
-    ("train", "dagger_data"),  # saved rounds taken in place of labelling them, like resume
+    # saved rounds taken in place of labelling them, only from a run that labelled and drove
+    # them as this one would (covrl.config.labelled_otherwise): bookkeeping, like resume
+    ("train", "dagger_data"),
 })
 # Options being removed from the code, at the value that means "off": a run with one of them
 # at any other value matches no recipe, and at this value the key is left out of the match.

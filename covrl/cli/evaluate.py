@@ -20,7 +20,7 @@ from covrl.atomic import write_json_atomic
 from covrl.cli.errors import readable_errors
 from covrl.config import CONF_DIR, validate_run
 from covrl.evaluation.rollout import evaluate
-from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.checkpoint import PRETRAINED_NAME, load_checkpoint, policy_from_checkpoint
 from covrl.runs import start, table1_row
 
 config_module.register()
@@ -36,7 +36,7 @@ def main(cfg: DictConfig) -> None:
     policy, run_cfg = policy_from_checkpoint(saved, cfg.device, overrides)
     if cfg.output:
         out = Path(cfg.output)
-    elif cfg.checkpoint == "pretrained":  # not into the installed package
+    elif cfg.checkpoint == PRETRAINED_NAME:  # not into the installed package
         out = Path(HydraConfig.get().runtime.output_dir)
     else:
         out = Path(cfg.checkpoint).resolve().parent.parent

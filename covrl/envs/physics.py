@@ -141,18 +141,22 @@ class Links(NamedTuple):
 
 
 def links(neighbourhood: torch.Tensor) -> Links:
-    """The lists of a neighbourhood ``[B, N, N]``, each agent's links first, in agent order.
+    """The lists of a neighbourhood ``[B, N, N]``: agent i's links first, in the cyclic
+    order i + 1, i + 2, ... (mod N), so that sums over them add in one fixed order.
 
-    D is the largest degree in the batch, so the neighbourhood ops below cost
-    ``B * N * (D + 1)`` map reads, not ``B * N * N``: a swarm's agent has a few links
-    whatever N is. Under ``torch.compile``, whose shapes are static, D is N - 1."""
-    n = neighbourhood.shape[-1]
-    me = torch.arange(n, device=neighbourhood.device)
-    others = neighbourhood & (me.unsqueeze(-1) != me)
-    degree = n - 1 if torch.compiler.is_compiling() else int(others.sum(-1).max())
-    index = torch.sort((~others).to(torch.uint8), stable=True, dim=-1).indices[..., :degree]
-    valid = others.gather(-1, index)
-    return Links(torch.where(valid, index, me.unsqueeze(-1)), valid)
+    The neighbourhood ops below walk the lists' D columns, each a ``[B, N, ...]`` gather, so
+    no ``[B, N, N, H, W]`` intermediate is built and they cost ``B * N * (D + 1)`` map
+    reads, not ``B * N * N``: a swarm's agent has a few links whatever N is. D is the
+    largest degree in the batch; under ``torch.compile``, whose shapes are static, N - 1."""
+    b, n = neighbourhood.shape[:2]
+    me = torch.arange(n, device=neighbourhood.device).unsqueeze(-1)
+    cyclic = (me + torch.arange(1, n, device=neighbourhood.device)) % n  # [N, N - 1]
+    linked = neighbourhood.gather(-1, cyclic.expand(b, n, n - 1))
+    degree = n - 1 if torch.compiler.is_compiling() or not linked.numel() else \
+        int(linked.sum(-1).max())
+    first = torch.sort((~linked).to(torch.uint8), stable=True, dim=-1).indices[..., :degree]
+    valid = linked.gather(-1, first)
+    return Links(torch.where(valid, cyclic.expand(b, n, n - 1).gather(-1, first), me), valid)
 
 
 def _each_link(links: Links, extra: int):
@@ -190,18 +194,18 @@ def sensing_gain(position: torch.Tensor, links: Links, width: int, height: int, 
     (the disks of :func:`sense`: ``sense_d2``, N ints), ``[B, N, H, W]``, N_i being ``i`` and
     its ``links``; ``betas``: N floats; a failed agent (``alive [B, N]`` False) adds nothing.
 
-    Eager, over the disks' cells (:func:`gain_over_disks`); under ``torch.compile``, over
-    the maps (:func:`gain_over_maps`), which inductor fuses into the step's loop over the
-    cells, where the disks' scattered adds would cost a step three times as much (N = 4,
-    B = 1024). The two are the same sums, in the same order."""
-    if torch.compiler.is_compiling():
+    Eager on the CPU, over the disks' cells (:func:`gain_over_disks`); compiled, and on an
+    accelerator, over the maps (:func:`gain_over_maps`), which inductor fuses into the step's
+    loop over the cells, where the disks' scattered adds made a compiled step 3-4 times
+    slower (B = 1024, N = 4). Both add i's disk, then its links' in the order of the lists."""
+    if torch.compiler.is_compiling() or position.device.type != "cpu":
         return gain_over_maps(sense(position, width, height, sense_d2, alive), links, betas)
     return gain_over_disks(position, links, width, height, sense_d2, betas, alive)
 
 
 def gain_over_maps(sensed: torch.Tensor, links: Links, betas) -> torch.Tensor:
     """:func:`sensing_gain` from the disks as maps ``sensed [B, N, H, W]``: a pass over the
-    map per link."""
+    map per column of the lists."""
     strength = torch.tensor(betas, device=sensed.device, dtype=torch.float32).view(-1, 1, 1)
     gain = torch.where(sensed, strength, 0.0)
     for rows, agent, valid in _each_link(links, sensed.dim() - 2):
@@ -212,27 +216,27 @@ def gain_over_maps(sensed: torch.Tensor, links: Links, betas) -> torch.Tensor:
 def gain_over_disks(position: torch.Tensor, links: Links, width: int, height: int, sense_d2,
                     betas, alive: torch.Tensor | None = None) -> torch.Tensor:
     """:func:`sensing_gain` over the disks' cells only: each agent's map receives the cells
-    of its own and its neighbours' disks, added into it (``index_add_``), so the sum costs
-    ``B * N * (D + 1) * pi sigma^2``, not a pass over the map per link."""
+    of its own disk, then of each column's neighbour's (``index_add_``; a disk covers a cell
+    once, so each column adds at most once to a cell), costing ``B * N * (D + 1) * K``
+    for K ~ pi sigma^2 cells a disk, not a pass over the map per column."""
     b, n = position.shape[:2]
     device = position.device
     dx, dy, d2 = (t.to(device) for t in _disk(sense_d2))
     x, y = position[..., :1] + dx, position[..., 1:] + dy  # [B, N, K]: each agent's disk
     inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
     inside = inside & (d2 <= torch.tensor(sense_d2, device=device).unsqueeze(-1))
-    strength = torch.tensor(betas, device=device, dtype=torch.float32).unsqueeze(-1)
     if alive is not None:
         inside = inside & alive.unsqueeze(-1)
+    strength = torch.tensor(betas, device=device, dtype=torch.float32).unsqueeze(-1)
     weight = torch.where(inside, strength, 0.0)  # [B, N, K]: s_jl on j's disk
     cell = y.clamp(0, height - 1) * width + x.clamp(0, width - 1)
-    me = torch.arange(n, device=device).expand(b, n).unsqueeze(-1)
-    sources = torch.cat([me, links.index], -1)  # [B, N, 1 + D]: i, then its list
-    counted = torch.cat([torch.ones_like(me, dtype=torch.bool), links.valid], -1)
-    rows = torch.arange(b, device=device).view(b, 1, 1)
-    weight = weight[rows, sources] * counted.unsqueeze(-1)  # [B, N, 1 + D, K]
-    target = ((rows * n + me) * (width * height)).unsqueeze(-1) + cell[rows, sources]
-    gain = torch.zeros(b * n * width * height, device=device)
-    gain.index_add_(0, target.flatten(), weight.flatten())
+    rows = torch.arange(b, device=device).unsqueeze(-1)
+    base = (rows * n + torch.arange(n, device=device)).unsqueeze(-1) * (width * height)
+    gain = torch.zeros(b * n * width * height, device=device, dtype=weight.dtype)
+    gain.index_add_(0, (base + cell).flatten(), weight.flatten())  # i's own disk
+    for rows, agent, valid in _each_link(links, 1):
+        gain.index_add_(0, (base + cell[rows, agent]).flatten(),
+                        (weight[rows, agent] * valid).flatten())
     return gain.view(b, n, height, width)
 
 

@@ -48,7 +48,6 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
         neighbourhood = g.adjacency | ~off_diagonal(p.n_agents, position.device)
 
     linked = links(neighbourhood)  # each agent's list of links: the ops below read them
-    sensed = sense(position, p.width, p.height, p.sense_d2, working)
     gain = sensing_gain(position, linked, p.width, p.height, p.sense_d2, p.betas, working)
     # a failed agent has only itself as neighbour and senses nothing: with no decay its
     # maps (awareness and last-visit record) stay as they were
@@ -65,6 +64,7 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
         gain, explored, level = zeros, zeros, out["mean_z"]
     else:
         gain = z_sum - state.z_sum
+        sensed = sense(position, p.width, p.height, p.sense_d2, working)
         explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
         explored, level = explore.flatten(2).sum(-1, dtype=torch.float32), zeros
     terms = reward_terms(p, Signals(gain, explored, level, g.connected, out_of_bounds,

@@ -23,6 +23,8 @@ FORMAT = 1
 KEYS = ("format", "actor", "loss_module", "optimizer", "iteration", "frames", "rng", "env_rng",
         "selection", "config")
 # the policy shipped in the package (covrl.learning.pretrained), read as checkpoint=pretrained
+# (a local file of that name: ./pretrained)
+PRETRAINED_NAME = "pretrained"
 PRETRAINED = Path(__file__).resolve().parents[1] / "data" / "pretrained.pt"
 
 
@@ -38,7 +40,7 @@ def load_checkpoint(path) -> dict:
     """The checkpoint at ``path`` (``"pretrained"``: the one shipped in the package); a
     :class:`CheckpointError` naming the file and the reason when it is missing, not a
     checkpoint, truncated, or of another format."""
-    path = PRETRAINED if str(path) == "pretrained" else Path(path)
+    path = PRETRAINED if str(path) == PRETRAINED_NAME else Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
     try:

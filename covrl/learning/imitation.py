@@ -40,6 +40,7 @@ import time
 from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -52,6 +53,10 @@ from covrl.learning.policy import ACTION, ALIVE, BAR, RolloutPolicy
 from covrl.learning.symmetry import random_symmetry, transform
 
 LABEL = ("agents", "label")
+# what makes saved rounds another run's own, beside the env (covrl.config checks it): who
+# labelled them, and how often the teacher drove them; written to the folder's labelling.yaml
+LABELLING = ("teacher", "teacher_horizon", "teacher_bases", "teacher_momentum",
+             "dagger_label_every", "dagger_beta")
 KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
 
 
@@ -177,11 +182,13 @@ def make_teacher(env, train_cfg) -> TensorDictModuleBase:
     return BASELINES[train_cfg.teacher].build(env)
 
 
-def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
+def dagger(env, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
     """``train.dagger_iterations`` rounds of DAgger on ``env`` (which outputs the maps the
     teacher reads: ``z`` and ``awareness``), the rounds and the actor after each saved in
-    ``folder`` (and taken from it first); returns the env steps taken (frames) and the
-    teacher's mean seconds per labelled state, for ``results.json``."""
+    ``folder`` (and taken from it first), with how they were labelled (``labelling.yaml``:
+    :data:`LABELLING` and the env); returns the env steps taken (frames) and the teacher's
+    mean seconds per labelled state, for ``results.json``."""
+    train_cfg = cfg.train
     teacher = make_teacher(env, train_cfg)
     policy = RolloutPolicy(actor)  # eager: the teacher's look-ahead is the round's cost
     outputs = env.observation_spec.keys(True, True)
@@ -189,8 +196,11 @@ def dagger(env, actor, train_cfg, logger, folder: Path) -> tuple[int, dict]:
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)
     rounds = train_cfg.dagger_iterations
     folder.mkdir(parents=True, exist_ok=True)
-    given = [saved for folder in train_cfg.dagger_data
-             for saved in load_rounds(Path(folder), actor.in_keys)][:rounds]
+    if not (folder / "labelling.yaml").exists():
+        OmegaConf.save({"train": {k: train_cfg[k] for k in LABELLING}, "env": cfg.env},
+                       folder / "labelling.yaml")
+    given = [saved for source in train_cfg.dagger_data
+             for saved in load_rounds(Path(source), actor.in_keys)][:rounds]
     done = load_rounds(folder, actor.in_keys, first=len(given))  # its own, after the given
     fitted = folder / "actor.pt"
     start = 0

@@ -218,7 +218,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     logger = make_logger(cfg, run_dir)
     if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
         frames, checkpoint.imitation = dagger(make_train_env(cfg, maps=("z", "awareness")),
-                                              actor, cfg.train, logger, run_dir / "dagger")
+                                              actor, cfg, logger, run_dir / "dagger")
         checkpoint.save(iteration, frames)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps

@@ -18,7 +18,6 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
-from covrl.analysis.methods import match_recipe
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
 from covrl.evaluation.rollout import evaluate
@@ -51,20 +50,22 @@ def _score(saved: dict) -> float:
     return evaluate(policy, cfg.env, eval_cfg, progress=False)["mean_awareness"]
 
 
-def export(run_checkpoint: Path, out: Path = PRETRAINED, source: str | None = None) -> dict:
+def export(run_checkpoint: Path, out: Path = PRETRAINED, source: str | None = None,
+           recipe: str | None = None) -> dict:
     """Write the policy of a training run's checkpoint (the selected actor where it selects)
-    to ``out`` in half precision, with its config, where it comes from (``source``, e.g. the
-    committed run's folder; by default the run's own) and what it scored there, and its score
-    on the fixed case; returns what was written but the weights. A ``ValueError`` when it
-    would exceed :data:`MAX_BYTES`."""
+    to ``out`` in half precision, with its config (``recipe``: the frozen recipe it matches,
+    where it was run before the recipe had its name), where it comes from (``source``, e.g.
+    the committed run's folder; by default the run's own) and what it scored there, and its
+    score on the fixed case; returns what was written but the weights. A ``ValueError`` when
+    it would exceed :data:`MAX_BYTES`."""
     saved = load_checkpoint(run_checkpoint)
     weights = {k: v.half() if v.is_floating_point() else v
                for k, v in checkpoint.selected_actor(saved).items()}
     cfg = saved["config"]
+    # where the run read saved rounds from is its bookkeeping, on this machine: ``source`` says
+    cfg = {**cfg, "recipe": recipe or cfg["recipe"], "train": {**cfg["train"], "dagger_data": []}}
     run = Path(run_checkpoint).resolve().parent.parent
-    match = match_recipe(cfg)  # the frozen recipe its config is, whatever it was run as
-    about = {"recipe": match.recipe or f"custom (nearest {match.nearest}: {match.why})",
-             "model": cfg["model"]["name"],
+    about = {"recipe": cfg["recipe"], "model": cfg["model"]["name"],
              "trained_env": {k: cfg["env"][k] for k in ("n_agents", "grid_size",
                                                         "sensing_radius", "comm_range")},
              "train_seed": cfg["train"]["seed"], "frames": saved.get("frames"),

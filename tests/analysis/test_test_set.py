@@ -29,7 +29,12 @@ def test_only_runs_filed_under_a_test_folder_are_scored_on_the_test_seed():
     assert test.episodes >= 100
     scored = [p for name in ("results.json", "evaluation.json") for p in RUNS.rglob(name)]
     assert len(scored) > 100
+    def filed_as_test(path: Path) -> bool:  # a folder named test, or ..._test, test_...
+        return any(re.search(r"(^|_)test($|_)", part) for part in path.parts[:-1])
+
     misfiled = [str(p.relative_to(RUNS)) for p in scored
-                if eval_seed(p) == test.seed
-                and not any("test" in part for part in p.relative_to(RUNS).parts[:-1])]
+                if eval_seed(p) == test.seed and not filed_as_test(p.relative_to(RUNS))]
     assert misfiled == []
+    selected_on = {json.loads(p.read_text()).get("config", {}).get("train", {}).get(
+        "select_seed") for p in RUNS.rglob("results.json")}
+    assert test.seed not in selected_on  # nor was a checkpoint chosen on them

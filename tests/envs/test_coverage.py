@@ -286,17 +286,23 @@ HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
                      obstacles=[[x == 3 and y < 3 for x in range(6)] for y in range(5)])
 
 
-@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="awareness")],
-                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "awareness"])
+MANY_LINKS = dict(n_agents=10, grid_size=(8, 7), sensing_radius=1.5, comm_range=3.0,
+                  beta=[0.5 + 0.1 * i for i in range(10)])  # lists of length N - 1 compiled
+
+
+@pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="awareness"),
+                                     MANY_LINKS],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "awareness", "N10"])
 def test_compiled_step_gives_the_eager_results(options):
-    """The fast path (torch.compile of step_module.step) against the eager one: positions exact,
+    """The fast path (torch.compile of step_module.step: the sensing gain over the maps, the
+    lists padded to N - 1) against the eager one (the gain over the disks): positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""
-    kwargs = dict(num_envs=3, n_agents=3, seed=0, **{**SMALL, **options})
+    kwargs = {"num_envs": 3, "n_agents": 3, "seed": 0, **SMALL, **options}
     eager, compiled = CoverageEnv(**kwargs), CoverageEnv(**kwargs, compile=True)
     te, tc = eager.reset(), compiled.reset()
     g = torch.Generator().manual_seed(0)
     for _ in range(20):
-        action = torch.randint(0, 5, (3, 3), generator=g)
+        action = torch.randint(0, 5, (3, kwargs["n_agents"]), generator=g)
         te = eager.step(te.set(("agents", "action"), action))
         tc = compiled.step(tc.set(("agents", "action"), action))
         torch.testing.assert_close(tc["next", "agents", "reward"], te["next", "agents", "reward"],

@@ -236,7 +236,7 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
     calls.clear()  # two more rounds of its own on the two reused: saved from round 2 on
     more = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
             "train.dagger_iterations=4", "train.teacher_horizon=2",
-            "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=0.5")
+            "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=1.0")
     train(tiny_cfg(*more, f"train.dagger_data=[{tmp_path / 'a' / 'dagger'}]"), tmp_path / "c")
     assert len(calls) == 2
     assert sorted(p.name for p in (tmp_path / "c" / "dagger").glob("round_*")) == [
@@ -246,5 +246,13 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
                                   f"{tmp_path / 'a' / 'dagger'}]"), tmp_path / "d")
     assert calls == [] and twice["labelled_states"] == 2 * first["labelled_states"]
     assert not list((tmp_path / "d" / "dagger").glob("round_*"))
+    from covrl.config import validate  # rounds labelled or driven otherwise are refused
+    data = f"train.dagger_data=[{tmp_path / 'a' / 'dagger'}]"
+    for other, key in (("train.dagger_beta=0.5", "dagger_beta"),  # round 1: chance 0.5, not 1
+                       ("train.teacher_horizon=3", "teacher_horizon"),
+                       ("env.sensing_radius=2.0", "env.sensing_radius")):
+        with pytest.raises(ValueError, match=key):
+            validate(tiny_cfg(*more, data, other))
+    validate(tiny_cfg(*more, data, "train.dagger_beta=0.5", "train.dagger_iterations=1"))
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
         imitation.load_rounds(tmp_path / "a" / "dagger", [("agents", "last_move")])

@@ -19,7 +19,9 @@ def test_the_shipped_policy_is_small_learned_and_runs_any_team_on_any_grid():
     assert all(v.dtype == torch.float16 for v in shipped["actor"].values()
                if v.is_floating_point())
     assert shipped["config"]["model"]["prior"] is None  # no hand-written controller
-    assert not shipped["about"]["recipe"].startswith("custom")  # a frozen recipe's policy
+    from covrl.analysis.methods import match_recipe
+    assert match_recipe(shipped["config"]).recipe == shipped["about"]["recipe"] == \
+        shipped["config"]["recipe"]  # a frozen recipe's policy, labelled so
     assert {"trained_env", "source", "scored"} <= set(shipped["about"])
     env = pretrained.pretrained_env(num_envs=2, n_agents=7, grid_size=(20, 24))
     assert env.n_agents == 7 and env.params.grid_size == (20, 24)
@@ -61,7 +63,7 @@ def test_export_halves_the_weights_records_the_fixed_case_and_refuses_a_large_fi
     for key, value in actor.state_dict().items():
         assert torch.equal(shipped["actor"][key], value.half())
     assert about["about"]["frames"] == 12 and about["about"]["train_seed"] == cfg.train.seed
-    assert about["about"]["recipe"].startswith("custom (nearest ")  # a tiny gnn: no recipe
+    assert about["about"]["recipe"] == cfg.recipe
     recorded = shipped["check"]["mean_awareness"]
     assert 0 < recorded <= 1 and recorded == pytest.approx(pretrained._score(shipped))
     monkeypatch.setattr(pretrained, "PRETRAINED", out)
