@@ -100,6 +100,7 @@ class TrainConfig:
     dagger_label_every: int = MISSING
     dagger_temperature: float = MISSING
     dagger_data: list[str] = MISSING
+    configs: list[Any] = MISSING
     dagger_symmetries: bool = MISSING
     teacher: str = MISSING
     teacher_horizon: int = MISSING
@@ -196,6 +197,11 @@ def _require(ok: bool, key: str, value, allowed: str) -> None:
         raise ValueError(f"config {key}={value!r} is not allowed: {key} must be {allowed}")
 
 
+# what one of train.configs may set: the task, not the observations the model reads
+CONFIG_KEYS = ("n_agents", "sensing_radius", "comm_range", "grid_size", "obstacles",
+               "failure_prob")
+
+
 def labelled_otherwise(folder: Path, cfg, first: int) -> tuple[list[str], int]:
     """The keys in which the run that saved the DAgger rounds of ``folder`` labelled or drove
     them otherwise than ``cfg`` would, taking them as its rounds ``first, first + 1, ...``:
@@ -265,6 +271,14 @@ def validate(cfg) -> None:
     _require(all((Path(folder) / "round_0.pt").exists() for folder in t.dagger_data),
              "train.dagger_data", list(t.dagger_data), "a list of runs' dagger/ folders (each "
              "with round_0.pt), [] for none")
+    _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
+                 for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
+             f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
+    _require(not t.configs or (cfg.model.name == "gnn" and t.dagger_iterations >= 1
+                               and t.episodes == 0 and not t.dagger_data),
+             "train.configs", OmegaConf.to_container(t.configs), "[] unless model=gnn (weights "
+             "that fit every N and grid) learns them by DAgger alone (train.dagger_iterations "
+             ">= 1, train.episodes=0, train.dagger_data=[])")
     first = 0
     for folder in t.dagger_data:
         differ, held = labelled_otherwise(Path(folder), cfg, first)

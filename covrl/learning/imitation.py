@@ -49,6 +49,7 @@ from tqdm import tqdm
 from covrl.baselines import BASELINES
 from covrl.baselines.teacher import VALUE, RolloutTeacher
 from covrl.envs.shield import MASK
+from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import ACTION, ALIVE, BAR, RolloutPolicy
 from covrl.learning.symmetry import random_symmetry, transform
 
@@ -56,7 +57,7 @@ LABEL = ("agents", "label")
 # what makes saved rounds another run's own, beside the env (covrl.config checks it): who
 # labelled them, and how often the teacher drove them; written to the folder's labelling.yaml
 LABELLING = ("teacher", "teacher_horizon", "teacher_bases", "teacher_momentum",
-             "dagger_label_every", "dagger_beta")
+             "dagger_label_every", "configs", "dagger_beta")
 KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
 
 
@@ -128,18 +129,27 @@ def imitation_loss(actor, batch: TensorDictBase, temperature: float = 0.0) -> to
     return (loss * counted).sum() / counted.sum().clamp_min(1)
 
 
-def fit(actor, optim, data: TensorDictBase, train_cfg, grid: tuple[int, int]) -> float:
-    """``train.dagger_epochs`` passes over ``data`` in random minibatches of
-    ``train.minibatch_size`` states, each minibatch turned by a random symmetry of the
-    ``grid`` (W, H) with ``train.dagger_symmetries`` (:mod:`covrl.learning.symmetry`); the
-    mean loss of the last pass."""
-    size = min(train_cfg.minibatch_size, data.numel())
+def fit(actor, optim, groups: list[tuple], train_cfg) -> float:
+    """``train.dagger_epochs`` passes over the labelled states of ``groups``, ``(env, data)``
+    pairs (one a configuration), in random minibatches of ``train.minibatch_size`` states of
+    one group each, the actor's constants set to that group's env
+    (:func:`covrl.learning.models.gnn.retarget`) and each minibatch turned by a random
+    symmetry of its grid with ``train.dagger_symmetries`` (:mod:`covrl.learning.symmetry`);
+    the mean loss of the last pass."""
     losses = []
     for epoch in range(train_cfg.dagger_epochs):
-        for index in torch.randperm(data.numel(), device=data.device).split(size):
+        batches = [(g, index) for g, (_, data) in enumerate(groups)
+                   for index in torch.randperm(data.numel(), device=data.device).split(
+                       min(train_cfg.minibatch_size, data.numel()))]
+        for b in torch.randperm(len(batches)).tolist() if len(groups) > 1 else range(len(batches)):
+            g, index = batches[b]
+            env, data = groups[g]
+            if len(groups) > 1:
+                retarget(actor, env)
             batch = data[index]
             if train_cfg.dagger_symmetries:
-                batch = transform(batch, random_symmetry(*grid), *grid)
+                batch = transform(batch, random_symmetry(*env.params.grid_size),
+                                  *env.params.grid_size)
             loss = imitation_loss(actor, batch, train_cfg.dagger_temperature)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(actor.parameters(), train_cfg.max_grad_norm)
@@ -182,19 +192,23 @@ def make_teacher(env, train_cfg) -> TensorDictModuleBase:
     return BASELINES[train_cfg.teacher].build(env)
 
 
-def dagger(env, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
-    """``train.dagger_iterations`` rounds of DAgger on ``env`` (which outputs the maps the
-    teacher reads: ``z`` and ``awareness``), the rounds and the actor after each saved in
+def dagger(envs: list, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
+    """``train.dagger_iterations`` rounds of DAgger, each an episode in every env of each
+    of ``envs`` in turn (one a configuration: ``train.configs``, else the run's own; they
+    output the maps the teacher reads, ``z`` and ``awareness``). Labelled round
+    ``r = k * len(envs) + c`` is config c's in round k; the actor learns all of them again
+    after each round k. The labelled rounds and the actor after each fit are saved in
     ``folder`` (and taken from it first), with how they were labelled (``labelling.yaml``:
     :data:`LABELLING` and the env); returns the env steps taken (frames) and the teacher's
-    mean seconds per labelled state, for ``results.json``."""
+    mean seconds per labelled state, for ``results.json``. With several configurations the
+    actor ends set to one of them: :func:`covrl.learning.models.gnn.retarget` sets it back."""
     train_cfg = cfg.train
-    teacher = make_teacher(env, train_cfg)
+    teachers = [make_teacher(env, train_cfg) for env in envs]
     policy = RolloutPolicy(actor)  # eager: the teacher's look-ahead is the round's cost
-    outputs = env.observation_spec.keys(True, True)
+    outputs = envs[0].observation_spec.keys(True, True)
     keys = list(dict.fromkeys([*actor.in_keys, *(k for k in KEPT if k in outputs)]))
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)
-    rounds = train_cfg.dagger_iterations
+    rounds = train_cfg.dagger_iterations * len(envs)
     folder.mkdir(parents=True, exist_ok=True)
     if not (folder / "labelling.yaml").exists():
         OmegaConf.save({"train": {k: train_cfg[k] for k in LABELLING}, "env": cfg.env},
@@ -209,29 +223,32 @@ def dagger(env, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
         actor.load_state_dict(saved["actor"])
         optim.load_state_dict(saved["optim"])
         start = saved["rounds"]
-    total = rounds * env.batch_size[0] * env.params.max_steps
-    dataset, frames, labelled, seconds = [], 0, 0, []
+    total = sum(train_cfg.dagger_iterations * e.batch_size[0] * e.params.max_steps for e in envs)
+    groups = [(env, []) for env in envs]  # each configuration's labelled states
+    frames, labelled, seconds = 0, 0, []
     bar = tqdm(total=total, unit="frame", desc="dagger")
     saved_rounds = given + done  # the run it reuses (not copied), then its own
-    for k in range(rounds):
-        if k < len(saved_rounds):
-            data, metrics = saved_rounds[k]
+    for r in range(rounds):
+        k, c = divmod(r, len(envs))
+        if r < len(saved_rounds):
+            data, metrics = saved_rounds[r]
             bar.update(metrics.get("dagger/env_steps", data.numel()))
         else:  # labelled_round moves the bar itself
-            data, metrics = labelled_round(env, policy, teacher, train_cfg.dagger_beta ** k,
-                                           keys, bar, train_cfg.dagger_label_every)
-            save_round(folder, k, data, metrics)
-        steps = metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
-        dataset.append(data)
-        frames += steps
+            retarget(actor, envs[c])
+            data, metrics = labelled_round(envs[c], policy, teachers[c],
+                                           train_cfg.dagger_beta ** k, keys, bar,
+                                           train_cfg.dagger_label_every)
+            save_round(folder, r, data, metrics)
+        frames += metrics.get("dagger/env_steps", data.numel())  # older rounds: every step
+        groups[c][1].append(data)
         labelled += data.numel()
         seconds.append(metrics["dagger/teacher_seconds_per_state"])
-        if k < start:
+        if c < len(envs) - 1 or r < start:  # a round ends with its last configuration
             continue
         metrics = dict(metrics)
-        metrics["dagger/loss"] = fit(actor, optim, torch.cat(dataset), train_cfg,
-                                     env.params.grid_size)
-        torch.save({"actor": actor.state_dict(), "optim": optim.state_dict(), "rounds": k + 1},
+        metrics["dagger/loss"] = fit(actor, optim, [(env, torch.cat(data)) for env, data
+                                                    in groups], train_cfg)
+        torch.save({"actor": actor.state_dict(), "optim": optim.state_dict(), "rounds": r + 1},
                    folder / "actor.pt.tmp")
         (folder / "actor.pt.tmp").replace(fitted)
         for key, value in metrics.items():

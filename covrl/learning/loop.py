@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
@@ -32,6 +32,7 @@ from covrl.learning.algorithms import (
 from covrl.learning.checkpoint import TrainingCheckpoint
 from covrl.learning.imitation import dagger
 from covrl.learning.interrupt import StopRequest
+from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.learning.selection import Selection
 from covrl.metrics import connectivity_score
@@ -182,8 +183,15 @@ def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, fra
 
 
 def dagger_episodes(train_cfg) -> int:
-    """A run's DAgger episodes: one in each of ``train.num_envs`` envs a round."""
-    return train_cfg.dagger_iterations * train_cfg.num_envs
+    """A run's DAgger episodes: one in each of ``train.num_envs`` envs a round, in each of
+    its configurations."""
+    return train_cfg.dagger_iterations * train_cfg.num_envs * max(len(train_cfg.configs), 1)
+
+
+def task_configs(cfg) -> list:
+    """The configs DAgger labels in: ``cfg`` with each of ``train.configs``'s env overrides,
+    or ``cfg`` alone."""
+    return [OmegaConf.merge(cfg, {"env": c}) for c in cfg.train.configs] or [cfg]
 
 
 def iterations(train_cfg) -> int:
@@ -217,8 +225,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     iteration, frames = checkpoint.restore(cfg.train.resume)
     logger = make_logger(cfg, run_dir)
     if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
-        frames, checkpoint.imitation = dagger(make_train_env(cfg, maps=("z", "awareness")),
-                                              actor, cfg, logger, run_dir / "dagger")
+        envs = [make_train_env(c, maps=("z", "awareness")) for c in task_configs(cfg)]
+        frames, checkpoint.imitation = dagger(envs, actor, cfg, logger, run_dir / "dagger")
+        retarget(actor, env)  # its constants: the run's own env's
         checkpoint.save(iteration, frames)
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps

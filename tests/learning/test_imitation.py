@@ -14,6 +14,7 @@ from covrl.learning import imitation
 from covrl.learning.checkpoint import policy_for
 from covrl.learning.imitation import LABEL, fit, imitation_loss, labelled_round, targets
 from covrl.learning.loop import train
+from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import ACTION, RolloutPolicy, make_actor
 
 VIEWS = dict(grid_size=(8, 8), sensing_radius=1.5, comm_range=3.0, view_radius=2,
@@ -102,11 +103,62 @@ def test_fitting_learns_the_labels(cfg_of):
     train_cfg = cfg_of("train.dagger_epochs=30", "train.minibatch_size=8").train
     optim = torch.optim.Adam(actor.parameters(), lr=1e-2)
     before = imitation_loss(actor, data).item()
-    fit(actor, optim, data, train_cfg, (8, 8))
+    fit(actor, optim, [(env, data)], train_cfg)
     assert imitation_loss(actor, data).item() < before / 10
     with torch.no_grad():
         chosen = actor[0](data.copy())["agents", "logits"].argmax(-1)
     assert (chosen == HOLD).all()
+
+
+def test_fitting_over_configurations_sets_the_actor_to_each(cfg_of):
+    """Two configurations whose states differ only in sigma, labelled hold in one and east
+    in the other: fitted over both, the one network moves as each's labels say once set to
+    that configuration (without setting it, both would read the same inputs)."""
+    envs = [CoverageEnv(num_envs=2, n_agents=2, seed=0, **{**VIEWS, "sensing_radius": r})
+            for r in (1.0, 3.0)]
+    actor = student(cfg_of, envs[0])
+    keys = [*actor.in_keys, ("agents", "alive")]
+    groups = []
+    for env, move in zip(envs, (HOLD, EAST), strict=True):
+        data, _ = labelled_round(env, RolloutPolicy(actor), Holds(), 1.0, keys)
+        first = data.reshape(2, -1)[:, 0].clone()  # each env's start state, before sensing
+        groups.append((env, first.set(LABEL, torch.full((2, 2), move))))
+    assert torch.equal(groups[0][1]["agents", "local_view"], groups[1][1]["agents", "local_view"])
+    train_cfg = cfg_of("train.dagger_epochs=300", "train.minibatch_size=2").train
+    fit(actor, torch.optim.Adam(actor.parameters(), lr=1e-2), groups, train_cfg)
+    for (env, data), move in zip(groups, (HOLD, EAST), strict=True):
+        retarget(actor, env)
+        with torch.no_grad():
+            chosen = actor[0](data.copy())["agents", "logits"].argmax(-1)
+        learnt = data["agents", "action_mask"][..., move]  # a barred label is not learnt
+        assert learnt.any() and (chosen[learnt] == move).all(), move
+
+
+def test_one_dagger_run_labels_in_each_of_its_configurations(tmp_path, tiny_cfg):
+    """``train.configs``: round k labels an episode of each env of each configuration in turn,
+    saved as rounds 2k and 2k + 1; the student then runs on a team and a grid the
+    configurations did not have."""
+    from covrl.config import validate
+    student_cfg = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=1", "train.teacher_horizon=2",
+                   "train.teacher_bases=[greedy]", "train.episodes=0")
+    configs = "train.configs=[{n_agents: 4},{sensing_radius: 2.5, grid_size: [7, 5]}]"
+    cfg = tiny_cfg(*student_cfg, configs)
+    result = train(cfg, tmp_path)
+    assert result["dagger_episodes"] == 2 * cfg.train.num_envs
+    assert result["labelled_states"] == 2 * cfg.train.num_envs * cfg.env.max_steps
+    rounds = [torch.load(tmp_path / "dagger" / f"round_{r}.pt", weights_only=True)
+              for r in (0, 1)]
+    assert [saved["data"]["agents"]["position"].shape[-2] for saved in rounds] == [
+        4, cfg.env.n_agents]
+    env = CoverageEnv(num_envs=2, n_agents=5, grid_size=(9, 7), sensing_radius=1.5,
+                      comm_range=2.0, view_radius=1, coarse_size=3, shield=True, compile=False)
+    assert env.rollout(3, policy_for(env, tmp_path / "checkpoints" / "last.pt"))[
+        "agents", "action"].shape == (2, 3, 5)
+    for bad in (("train.configs=[{view_radius: 2}]",),  # what the model reads: not a task
+                ("train.configs=[{n_agents: 3}]", "train.episodes=4")):  # no PPO over them
+        with pytest.raises(ValueError, match="train.configs"):
+            validate(tiny_cfg(*student_cfg, *bad))
 
 
 def test_fitting_with_the_symmetries_learns_each_state_turned(cfg_of, monkeypatch):
@@ -125,7 +177,7 @@ def test_fitting_with_the_symmetries_learns_each_state_turned(cfg_of, monkeypatc
     for symmetries, labels in ((False, {EAST}), (True, {NORTH, SOUTH, EAST, WEST})):
         seen.clear()
         train_cfg = cfg_of("train.dagger_epochs=64", f"train.dagger_symmetries={symmetries}").train
-        fit(actor, optim, data, train_cfg, (8, 8))
+        fit(actor, optim, [(env, data)], train_cfg)
         assert {label for label, _ in seen} == labels
         east = data["agents", "position"][0]
         for label, position in seen:

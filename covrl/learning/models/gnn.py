@@ -167,6 +167,14 @@ def fit_to(net: MessagePassing, env) -> None:
         net.register_buffer(name, torch.tensor(float(value), device=device), persistent=False)
 
 
+def retarget(module: nn.Module, env) -> None:
+    """Set the constants of every :class:`MessagePassing` network in ``module`` (an actor) to
+    ``env``'s (:func:`fit_to`): the same weights then act in another configuration."""
+    for net in module.modules():
+        if isinstance(net, MessagePassing):
+            fit_to(net, env)
+
+
 class Ordered(nn.Module):
     """``net`` on its inputs taken in ``order`` from the ones given (``model.inputs``'s)."""
 
