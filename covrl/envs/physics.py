@@ -150,13 +150,13 @@ def links(neighbourhood: torch.Tensor) -> Links:
     largest degree in the batch; under ``torch.compile``, whose shapes are static, N - 1."""
     b, n = neighbourhood.shape[:2]
     me = torch.arange(n, device=neighbourhood.device).unsqueeze(-1)
-    cyclic = (me + torch.arange(1, n, device=neighbourhood.device)) % n  # [N, N - 1]
-    linked = neighbourhood.gather(-1, cyclic.expand(b, n, n - 1))
+    cyclic = ((me + torch.arange(1, n, device=neighbourhood.device)) % n).expand(b, n, n - 1)
+    linked = neighbourhood.gather(-1, cyclic)  # [B, N, N - 1]: i + 1, i + 2, ... linked?
     degree = n - 1 if torch.compiler.is_compiling() or not linked.numel() else \
         int(linked.sum(-1).max())
     first = torch.sort((~linked).to(torch.uint8), stable=True, dim=-1).indices[..., :degree]
     valid = linked.gather(-1, first)
-    return Links(torch.where(valid, cyclic.expand(b, n, n - 1).gather(-1, first), me), valid)
+    return Links(torch.where(valid, cyclic.gather(-1, first), me), valid)
 
 
 def _each_link(links: Links, extra: int):
