@@ -22,7 +22,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from covrl.baselines import BASELINES
 from covrl.envs.params import CoverageParams
 from covrl.learning.algorithms import ALGOS
-from covrl.learning.imitation import LABELLING
+from covrl.learning.imitation import placement
 from covrl.learning.models import MODELS, ModelConfig
 from covrl.learning.models.mlp import ACTIVATIONS
 
@@ -202,38 +202,6 @@ CONFIG_KEYS = ("n_agents", "sensing_radius", "comm_range", "grid_size", "obstacl
                "failure_prob")
 
 
-def labelled_otherwise(folder: Path, cfg, first: int) -> tuple[list[str], int]:
-    """The keys in which the run that saved the DAgger rounds of ``folder`` labelled or drove
-    them otherwise than ``cfg`` would, taking them as its rounds ``first, first + 1, ...``:
-    the labelling keys of :data:`covrl.learning.imitation.LABELLING` (the chance that the
-    teacher drove round k, ``dagger_beta ** k``, there and here) and the env's keys but
-    ``compile``, read from the folder's ``labelling.yaml`` (else the run's
-    ``.hydra/config.yaml``); and how many rounds ``folder`` holds. Rounds saved otherwise
-    would make another method than ``cfg`` says."""
-    held = 0
-    while (folder / f"round_{held}.pt").exists():
-        held += 1
-    saved = next((p for p in (folder / "labelling.yaml", folder.parent / ".hydra" / "config.yaml")
-                  if p.exists()), None)
-    if saved is None:
-        return ["its labelling (no labelling.yaml in the folder)"], held
-    theirs = OmegaConf.load(saved)
-    # a key their revision did not have yet had its default's meaning
-    defaults = {s: OmegaConf.load(Path(CONF_DIR) / s / f"{name}.yaml")
-                for s, name in (("train", "default"), ("env", "paper"))}
-    keys = [("train", k) for k in LABELLING if k != "dagger_beta"] + [
-        ("env", k) for k in cfg.env if k != "compile"]
-    differ = [f"{s}.{k}" for s, k in keys
-              if OmegaConf.select(theirs, f"{s}.{k}", default=defaults[s].get(k))
-              != OmegaConf.select(cfg, f"{s}.{k}")]
-    beta, ours = theirs.train.dagger_beta, cfg.train.dagger_beta
-    taken = range(min(held, max(cfg.train.dagger_iterations - first, 0)))
-    if any(beta ** k != ours ** (first + k) for k in taken):
-        differ.append(f"train.dagger_beta ({beta} there: the teacher drove its rounds "
-                      f"{list(taken)} with other chances than this run's rounds would)")
-    return differ, held
-
-
 def validate(cfg) -> None:
     """Ranges the types cannot say; the env checks its own arguments when it is built."""
     t = cfg.train
@@ -275,16 +243,14 @@ def validate(cfg) -> None:
                  for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
     _require(not t.configs or (cfg.model.name == "gnn" and t.dagger_iterations >= 1
-                               and t.episodes == 0 and not t.dagger_data),
+                               and t.episodes == 0),
              "train.configs", OmegaConf.to_container(t.configs), "[] unless model=gnn (weights "
              "that fit every N and grid) learns them by DAgger alone (train.dagger_iterations "
-             ">= 1, train.episodes=0, train.dagger_data=[])")
-    first = 0
-    for folder in t.dagger_data:
-        differ, held = labelled_otherwise(Path(folder), cfg, first)
-        _require(not differ, "train.dagger_data", folder, f"rounds labelled by this run's "
-                 f"teacher, driven as this run would, in its env; that run differs in {differ}")
-        first += held
+             ">= 1, train.episodes=0)")
+    _, problems = placement(cfg)
+    _require(not problems, "train.dagger_data", list(t.dagger_data), f"runs' rounds that "
+             f"this run's teacher labelled, driven as this run would, in one of its envs: "
+             f"{'; '.join(problems)}")
     bases = sorted(set(BASELINES) - {"teacher"})
     _require(t.teacher == "rollout" or t.teacher in bases, "train.teacher", t.teacher,
              f"rollout (the centralised rollout teacher) or one of {bases}")

@@ -30,7 +30,7 @@ TASK_KEYS = frozenset({
     ("env", "compile"), ("env", "max_steps"),
     ("train", "seed"), ("train", "resume"), ("train", "checkpoint_every"),
     # saved rounds taken in place of labelling them, only from a run that labelled and drove
-    # them as this one would (covrl.config.labelled_otherwise): bookkeeping, like resume
+    # them as this one would (covrl.learning.imitation.placement): bookkeeping, like resume
     ("train", "dagger_data"),
 })
 # Options being removed from the code, at the value that means "off": a run with one of them

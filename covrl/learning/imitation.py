@@ -29,9 +29,11 @@ Nothing labelled is lost: each round's states are saved in the run's ``dagger/``
 (about 17 KB a state at N = 4 with views of radius 8), and the actor and its optimiser after
 each round's fit; a stopped run goes on from its last finished round. ``train.dagger_data``
 names other runs' ``dagger/`` folders whose rounds are taken in place of labelling new
-ones, as many as they hold, folder after folder (e.g. the teacher's demonstrations, learnt by
-another student; two runs' demonstrations, learnt as one); they are read from there, not
-copied, and the run's own rounds after them are saved in its folder under their round numbers.
+ones (e.g. the teacher's demonstrations, learnt by another student; two runs' demonstrations,
+learnt as one; specialists' demonstrations, learnt by one network over all their
+configurations): each saved round fills the first of this run's rounds still open that would
+be labelled as it was (:func:`placement`); they are read from there, not copied, and the
+rounds left open are labelled and saved in the run's folder under their round numbers.
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ LABEL = ("agents", "label")
 # labelled them, and how often the teacher drove them; written to the folder's labelling.yaml
 LABELLING = ("teacher", "teacher_horizon", "teacher_bases", "teacher_momentum",
              "dagger_label_every", "configs", "dagger_beta")
+_CONF = Path(__file__).resolve().parents[1] / "conf"  # the defaults of keys older runs lacked
 KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
 
 
@@ -166,19 +169,83 @@ def save_round(folder: Path, k: int, data: TensorDictBase, metrics: dict) -> Non
     tmp.replace(folder / f"round_{k}.pt")  # a stop mid-write leaves no half round
 
 
-def load_rounds(folder: Path, keys: list, first: int = 0) -> list[tuple[TensorDictBase, dict]]:
-    """The rounds saved in ``folder`` from round ``first`` on, in order, each with every key
-    of ``keys``."""
-    rounds = []
-    while (path := folder / f"round_{first + len(rounds)}.pt").exists():
-        saved = torch.load(path, weights_only=True)
-        data = TensorDict.from_dict(saved["data"], batch_size=[saved["size"]])
-        missing = [key for key in keys if key not in data.keys(True)]
-        if missing:
-            raise ValueError(f"train.dagger_data={str(folder)!r} is not allowed here: its "
-                             f"{path.name} lacks {missing}, which this student reads")
-        rounds.append((data, saved["metrics"]))
-    return rounds
+def load_round(path: Path, keys: list) -> tuple[TensorDictBase, dict]:
+    """A saved round's labelled states, which must hold every key of ``keys``, and its numbers."""
+    saved = torch.load(path, weights_only=True)
+    data = TensorDict.from_dict(saved["data"], batch_size=[saved["size"]])
+    missing = [key for key in keys if key not in data.keys(True)]
+    if missing:
+        raise ValueError(f"train.dagger_data={str(path.parent)!r} is not allowed here: its "
+                         f"{path.name} lacks {missing}, which this student reads")
+    return data, saved["metrics"]
+
+
+def _rounds(labelling, env_keys, count: int) -> list[tuple[dict, float]]:
+    """How a run labelled (``labelling``: its ``train`` and ``env``) its rounds ``0 .. count - 1``:
+    each round's env (``env_keys``, its ``train.configs`` entry applied) and the chance that
+    the teacher drove it (``dagger_beta ** k`` in its round k)."""
+    configs = [OmegaConf.to_container(c) for c in labelling.train.configs] or [{}]
+    env = {k: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v
+           for k, v in ((k, labelling.env.get(k)) for k in env_keys)}
+    return [({**env, **configs[r % len(configs)]},
+             labelling.train.dagger_beta ** (r // len(configs))) for r in range(count)]
+
+
+def placement(cfg) -> tuple[dict[int, tuple[Path, int]], list[str]]:
+    """Where the saved rounds of ``train.dagger_data`` go among ``cfg``'s DAgger rounds: folder
+    after folder, each saved round fills the first round of this run still open that this run
+    would label in the same env (its ``train.configs`` entry applied; every env key but
+    ``compile``) with the same chance that the teacher drove it, given the same teacher
+    (:data:`LABELLING`; read from the folder's ``labelling.yaml``, else the run's
+    ``.hydra/config.yaml``). A saved round is a problem where no round here is labelled as it
+    was, or where it is left out (its rounds here filled) while this run labels others anew:
+    either would make another method than ``cfg`` says. Returns ``{round: (folder, its
+    round)}`` and the problems, each a sentence."""
+    defaults = OmegaConf.merge(
+        {"train": OmegaConf.load(_CONF / "train" / "default.yaml"),
+         "env": OmegaConf.load(_CONF / "env" / "paper.yaml")})
+    env_keys = [k for k in cfg.env if k != "compile"]
+    ours = _rounds(cfg, env_keys, cfg.train.dagger_iterations * max(len(cfg.train.configs), 1))
+
+    def differ(saved: tuple, among: list) -> list[str]:  # from the nearest of ``among``
+        near = min(among, key=lambda o: (sum(o[0][k] != saved[0][k] for k in env_keys),
+                                         o[1] != saved[1]))
+        return [f"env.{k}" for k in env_keys if near[0][k] != saved[0][k]] + (
+            [] if near[1] == saved[1] else
+            [f"train.dagger_beta (the teacher drove it with chance {saved[1]})"])
+
+    placed, left_out, problems = {}, [], []
+    for folder in map(Path, cfg.train.dagger_data):
+        held = 0
+        while (folder / f"round_{held}.pt").exists():
+            held += 1
+        saved = next((p for p in (folder / "labelling.yaml",
+                                  folder.parent / ".hydra" / "config.yaml") if p.exists()), None)
+        if saved is None:
+            problems.append(f"{folder}: no labelling.yaml says how its rounds were labelled")
+            continue
+        theirs = OmegaConf.merge(defaults, OmegaConf.masked_copy(
+            OmegaConf.load(saved), ["train", "env"]))
+        teacher = [f"train.{k}" for k in LABELLING if k not in ("configs", "dagger_beta")
+                   and theirs.train[k] != cfg.train[k]]
+        if teacher or not ours:
+            problems.append(f"{folder}: its teacher labelled otherwise ({teacher} differ)"
+                            if teacher else f"{folder}: this run labels no rounds")
+            continue
+        for j, round_ in enumerate(_rounds(theirs, env_keys, held)):
+            alike = [r for r, o in enumerate(ours) if o == round_]
+            if not alike:
+                problems.append(f"{folder}: no round here is labelled as its round {j} was "
+                                f"({differ(round_, ours)} differ from the nearest)")
+            elif open_ := [r for r in alike if r not in placed]:
+                placed[open_[0]] = (folder, j)
+            else:
+                left_out.append((folder, j, round_))
+    anew = [r for r in range(len(ours)) if r not in placed]
+    problems += [f"{folder}: its round {j} is left out while this run labels its rounds "
+                 f"{anew} anew ({differ(round_, [ours[r] for r in anew])} differ from the "
+                 f"nearest)" for folder, j, round_ in left_out if anew]
+    return placed, problems
 
 
 def make_teacher(env, train_cfg) -> TensorDictModuleBase:
@@ -213,9 +280,12 @@ def dagger(envs: list, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
     if not (folder / "labelling.yaml").exists():
         OmegaConf.save({"train": {k: train_cfg[k] for k in LABELLING}, "env": cfg.env},
                        folder / "labelling.yaml")
-    given = [saved for source in train_cfg.dagger_data
-             for saved in load_rounds(Path(source), actor.in_keys)][:rounds]
-    done = load_rounds(folder, actor.in_keys, first=len(given))  # its own, after the given
+    placed, _ = placement(cfg)  # covrl.config.validate refused rounds labelled otherwise
+    saved_rounds = {r: load_round(source / f"round_{j}.pt", actor.in_keys)
+                    for r, (source, j) in placed.items()}  # read there, not copied
+    saved_rounds.update({r: load_round(folder / f"round_{r}.pt", actor.in_keys)
+                         for r in range(rounds) if r not in placed
+                         and (folder / f"round_{r}.pt").exists()})  # its own
     fitted = folder / "actor.pt"
     start = 0
     if fitted.exists():  # a stopped run: its actor after its last fitted round
@@ -227,10 +297,9 @@ def dagger(envs: list, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
     groups = [(env, []) for env in envs]  # each configuration's labelled states
     frames, labelled, seconds = 0, 0, []
     bar = tqdm(total=total, unit="frame", desc="dagger")
-    saved_rounds = given + done  # the run it reuses (not copied), then its own
     for r in range(rounds):
         k, c = divmod(r, len(envs))
-        if r < len(saved_rounds):
+        if r in saved_rounds:
             data, metrics = saved_rounds[r]
             bar.update(metrics.get("dagger/env_steps", data.numel()))
         else:  # labelled_round moves the bar itself

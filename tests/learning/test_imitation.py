@@ -161,6 +161,35 @@ def test_one_dagger_run_labels_in_each_of_its_configurations(tmp_path, tiny_cfg)
             validate(tiny_cfg(*student_cfg, *bad))
 
 
+def test_specialists_rounds_fill_a_run_over_their_configurations(tmp_path, tiny_cfg,
+                                                                 monkeypatch):
+    """Each saved round goes to the round labelled as it was, whatever the folders' order: two
+    single-configuration runs' demonstrations are the rounds of one run over both, which then
+    labels nothing; a third configuration's rounds are labelled anew, and a specialist of a
+    configuration the run does not have is refused, naming the key."""
+    from covrl.config import validate
+    student_cfg = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=1", "train.teacher_horizon=2",
+                   "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=1.0")
+    small = ("env.sensing_radius=2.5", "env.grid_size=[7,5]")
+    train(tiny_cfg(*student_cfg, "env.n_agents=4"), tmp_path / "four")
+    train(tiny_cfg(*student_cfg, *small), tmp_path / "small")
+    folders = f"train.dagger_data=[{tmp_path / 'small' / 'dagger'},{tmp_path / 'four' / 'dagger'}]"
+    both = "train.configs=[{n_agents: 4},{sensing_radius: 2.5, grid_size: [7, 5]}]"
+    cfg = tiny_cfg(*student_cfg, both, folders)
+    assert imitation.placement(cfg) == ({0: (tmp_path / "four" / "dagger", 0),
+                                         1: (tmp_path / "small" / "dagger", 0)}, [])
+    monkeypatch.setattr(imitation, "labelled_round", lambda *a, **k: pytest.fail("labelled"))
+    result = train(cfg, tmp_path / "both")
+    assert result["labelled_states"] == 2 * cfg.train.num_envs * cfg.env.max_steps
+    three = tiny_cfg(*student_cfg, folders, "train.configs=[{n_agents: 4},{sensing_radius: 2.5, "
+                     "grid_size: [7, 5]},{n_agents: 3}]")
+    assert sorted(imitation.placement(three)[0]) == [0, 1]  # round 2 is labelled anew
+    with pytest.raises(ValueError, match="env.grid_size"):
+        validate(tiny_cfg(*student_cfg, folders, "train.configs=[{n_agents: 4},"
+                          "{sensing_radius: 2.5}]"))
+
+
 def test_fitting_with_the_symmetries_learns_each_state_turned(cfg_of, monkeypatch):
     """Each minibatch comes turned by one of the grid's eight symmetries: an east label is
     learnt as each of the four directions, with the state turned alike; without, as east."""
@@ -307,4 +336,4 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
             validate(tiny_cfg(*more, data, other))
     validate(tiny_cfg(*more, data, "train.dagger_beta=0.5", "train.dagger_iterations=1"))
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
-        imitation.load_rounds(tmp_path / "a" / "dagger", [("agents", "last_move")])
+        imitation.load_round(tmp_path / "a" / "dagger" / "round_0.pt", [("agents", "last_move")])
