@@ -12,7 +12,7 @@ def test_every_frozen_recipe_is_composed_in_the_order_each_builds_on_the_last():
     assert names == ["paper", "shield_shared_v1", "formation_residual_v1",
                      "local_residual_wide_v1", "local_residual_v1", "student_dagger_v1",
                      "tree_residual_ippo_v1", "tree_residual_mappo_v1",
-                     "student_soft_v1"]  # covrl.yaml: an alias
+                     "student_soft_v1", "student_universal_v1"]  # covrl.yaml: an alias
     assert recipes.algorithms() == ("ippo", "mappo")
 
 
@@ -40,6 +40,10 @@ def test_a_model_override_makes_the_recipes_model_section_that_model():
     assert soft.sections["model"]["name"] == "gnn" and soft.sections["model"]["no_reversal"]
     assert soft.sections["train"]["dagger_temperature"] == 0.05
     assert soft.sections["model"]["prior"] is None and soft.sections["env"]["last_move"]
+    universal = by_name()["student_universal_v1"]  # the soft student, over five tasks
+    assert universal.sections["train"]["dagger_temperature"] == 0.05
+    assert len(universal.sections["train"]["configs"]) == 5
+    assert not soft.sections["train"]["configs"]
 
 
 def test_algo_pins_and_families():

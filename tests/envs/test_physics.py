@@ -440,11 +440,13 @@ def test_obstacle_maps_load_check_and_keep_agents_off_them(tmp_path):
     np.save(tmp_path / "wall.npy", np.array(WALL))
     assert params(obstacles=str(tmp_path / "wall.npy")).obstacles == p.obstacles
     assert CoverageParams(obstacles="rooms").n_free == 30 * 30 - 47  # a shipped map
+    assert CoverageParams(obstacles="pillars").n_free == 30 * 30 - 25 * 4
     with pytest.raises(ValueError, match=r"obstacles=.*shape \[H, W\] = \[3, 4\]"):
         params(obstacles=[[False] * 4] * 2)
     with pytest.raises(ValueError, match=r"obstacles=.*at least n_agents=2 cells free"):
         params(obstacles=[[True] * 4, [True] * 4, [True] * 3 + [False]])
-    with pytest.raises(ValueError, match=r"obstacles=.*shipped maps \['rooms', 'warehouse'\]"):
+    with pytest.raises(ValueError,
+                       match=r"obstacles=.*shipped maps \['pillars', 'rooms', 'warehouse'\]"):
         params(obstacles="nowhere")
 
 

@@ -30,6 +30,6 @@ shield: false             # output ("agents", "action_mask"): moves that keep th
 view_radius: 0            # output ("agents", "local_view") of (2r+1)^2 cells; 0: off
 coarse_size: 0            # output ("agents", "coarse_view") on size x size blocks; 0: off
 last_move: false          # output ("agents", "last_move"): each agent's move of the previous step
-obstacles: null           # null | a shipped map (rooms, warehouse) | a .npy / .png path: blocked cells
+obstacles: null           # null | a shipped map (pillars, rooms, warehouse) | a .npy / .png path: blocked cells
 failure_prob: 0.0         # chance that an agent fails, per agent and step (0: agents never fail)
 compile: auto             # torch.compile the step: auto (from 64 envs, and in training, with the rollout policy) | true | false

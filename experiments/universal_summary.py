@@ -1,0 +1,67 @@
+"""The universal policy's table (journal note 69), from the folders
+``experiments/universal_eval.sh`` writes: per task, each policy's mean awareness (the mean over
+its seeds, ``<label>_seed<k>``, and each seed's), its specialist's where one is given, the best
+baseline (greedy, the formation sweeps, lawnmower) and greedy, and the gap of the policy's
+mean to the best baseline and to greedy.
+
+    .venv/bin/python experiments/universal_summary.py <out dir> [<task>=<specialist run> ...]
+
+A specialist's ``<run>_seed<k>`` folders (e.g. ``row_N2s7R15_seed0``, ``_seed1``) give its
+``results.json``, scored at the end of its training on the same start states.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+
+def scores(out: Path) -> tuple[dict, dict]:
+    """``{task: {policy: [Z per seed]}}`` and ``{task: {baseline: Z}}``."""
+    policies: dict = defaultdict(lambda: defaultdict(list))
+    baselines: dict = defaultdict(dict)
+    tasks = {p.name.split("_", 1)[1] for p in (out / "baselines").iterdir()}
+    for file in sorted(out.glob("*/evaluation.json")):
+        name = file.parent.name
+        task = next(t for t in sorted(tasks, key=len, reverse=True) if name.endswith("_" + t))
+        label = re.sub(r"_seed\d+$", "", name[: -len(task) - 1])
+        policies[task][label].append(json.loads(file.read_text())["mean_awareness"])
+    for file in (out / "baselines").glob("*/results.json"):
+        baseline, task = next((b, file.parent.name[len(b) + 1:]) for b in
+                              ("formation_local", "formation_tree", "formation", "greedy",
+                               "lawnmower") if file.parent.name.startswith(b + "_"))
+        baselines[task][baseline] = json.loads(file.read_text())["mean_awareness"]
+    return policies, baselines
+
+
+def specialist(run: str) -> list[float]:
+    return [json.loads(f.read_text())["mean_awareness"]
+            for f in sorted(Path(run).parent.glob(Path(run).name + "_seed*/results.json"))]
+
+
+def table(out: Path, specialists: dict[str, str]) -> str:
+    policies, baselines = scores(out)
+    lines = ["| task | policy | mean Z (seeds) | specialist (seeds) | best baseline | greedy | "
+             "gap to best | gap to greedy |", "|---|---|---|---|---|---|---|---|"]
+    for task in sorted(baselines, key=lambda t: (t[0] == "M", t)):
+        best = max(baselines[task], key=baselines[task].get)
+        for label, z in sorted(policies[task].items()):
+            mean = statistics.fmean(z)
+            spec = specialist(specialists[task]) if task in specialists else []
+            spec_text = (f"{statistics.fmean(spec):.4f} ({', '.join(f'{v:.4f}' for v in spec)})"
+                         if spec else "–")
+            lines.append(
+                f"| {task} | {label} | {mean:.4f} ({', '.join(f'{v:.4f}' for v in z)}) | "
+                f"{spec_text} | {best} {baselines[task][best]:.4f} | "
+                f"{baselines[task].get('greedy', float('nan')):.4f} | "
+                f"{mean - baselines[task][best]:+.4f} | "
+                f"{mean - baselines[task].get('greedy', float('nan')):+.4f} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(table(Path(sys.argv[1]), dict(a.split("=", 1) for a in sys.argv[2:])))
