@@ -1,7 +1,8 @@
 """Copy finished runs into the repository in a compact form: ``results.json`` and the logged
 scalars as one ``scalars.csv`` (a column per tag, a row per iteration, 5 significant digits),
 never checkpoints, maps or GIFs, and the ``evaluation.json`` of each ``covrl-evaluate`` of a
-run written into a folder of the run (``<run>/on_M6/``). ``covrl-report`` reads them all.
+run written into a folder of the run (``<run>/on_M6/``) or into a folder of its own beside the
+runs (``<src>/<name>/evaluation.json``). ``covrl-report`` reads them all.
 The per-step awareness curves (what Fig. 6 plots, most of a results.json) are kept, rounded
 to 3 decimals, only with ``--curves``.
 
@@ -54,6 +55,12 @@ def export(src: Path, dest: Path, curves: bool = False) -> int:
             with open(out / "scalars.csv", "w", newline="") as f:
                 csv.writer(f).writerows([header, *rows])
         count += 1
+    for alone in sorted(src.glob("*/evaluation.json")):  # covrl-evaluate output=<src>/<name>
+        if not (alone.parent / "results.json").exists():
+            (dest / alone.parent.name).mkdir(parents=True, exist_ok=True)
+            (dest / alone.parent.name / "evaluation.json").write_text(
+                json.dumps(compact(json.loads(alone.read_text()), curves)))
+            count += 1
     return count
 
 
