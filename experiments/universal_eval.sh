@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Policies and the baselines on the universal policy's tasks (issue 39's targets):
 #   experiments/universal_eval.sh <out dir> <label>=<run dir> ...
-# rows:  the five configurations recipe=student_universal_v1 learns, and two Table I rows it
-#        does not (N4 sigma5 R15, N6 sigma5 R15); 50 episodes
+# rows:  the four configurations recipe=student_universal_v1 learns, and three Table I rows
+#        it does not (N6 sigma7 R5, N4 sigma5 R15, N6 sigma5 R15); 50 episodes
 # maps:  warehouse (learnt), rooms and pillars (never learnt), at N4 sigma5 R15; 50 episodes
 # failures: 1 and 2 of the agents failing at step 250, at N6 sigma7 R5; 50 episodes
 # teams: M = 2, 4, 8, 12, 16 agents on 30x30 and 4, 8, 16 on 60x60, at sigma5 R5; 20 episodes
@@ -12,7 +12,7 @@
 # <out>/baselines/<baseline>_<task>/results.json (greedy and the formation sweeps on every
 # task; formation_local and lawnmower too on rows, maps and failures). Anything already scored is
 # skipped, so it resumes. BASELINES=0 scores the policies only (e.g. two of these side by side,
-# one a policy, and one more for the baselines).
+# one a policy, and one more for the baselines); TASKS="N4s5R5 rooms_N4s5R15" only those tasks.
 set -euo pipefail
 out=$1
 shift
@@ -37,7 +37,7 @@ done
 for m in 4 8 16; do
   tasks[M${m}_60]="env.n_agents=$m env.sensing_radius=5 env.comm_range=5 env.grid_size=[60,60]"
 done
-for task in $(printf '%s\n' "${!tasks[@]}" | sort); do
+for task in ${TASKS:-$(printf '%s\n' "${!tasks[@]}" | sort)}; do
   if [[ $task == M* ]]; then
     episodes=${EPISODES:-20} baselines="greedy formation formation_tree"
   else

@@ -1,8 +1,8 @@
 """The universal policy's table (journal note 69), from the folders
 ``experiments/universal_eval.sh`` writes: per task, each policy's mean awareness (the mean over
-its seeds, ``<label>_seed<k>``, and each seed's), its specialist's where one is given, the best
-baseline (greedy, the formation sweeps, lawnmower) and greedy, and the gap of the policy's
-mean to the best baseline and to greedy.
+its seeds, folders ``<label>_seed<k>_<task>``, and each seed's), its specialist's where one is
+given, the best baseline (greedy, the formation sweeps, lawnmower) and greedy, and the gap of
+the policy's mean to the best baseline and to greedy.
 
     .venv/bin/python experiments/universal_summary.py <out dir> [<task>=<specialist run> ...]
 
@@ -24,11 +24,8 @@ def scores(out: Path) -> tuple[dict, dict]:
     """``{task: {policy: [Z per seed]}}`` and ``{task: {baseline: Z}}``."""
     policies: dict = defaultdict(lambda: defaultdict(list))
     baselines: dict = defaultdict(dict)
-    tasks = {p.name.split("_", 1)[1] for p in (out / "baselines").iterdir()}
-    for file in sorted(out.glob("*/evaluation.json")):
-        name = file.parent.name
-        task = next(t for t in sorted(tasks, key=len, reverse=True) if name.endswith("_" + t))
-        label = re.sub(r"_seed\d+$", "", name[: -len(task) - 1])
+    for file in sorted(out.glob("*/evaluation.json")):  # <label>_seed<k>_<task>
+        label, task = re.fullmatch(r"(.*)_seed\d+_(.*)", file.parent.name).groups()
         policies[task][label].append(json.loads(file.read_text())["mean_awareness"])
     for file in (out / "baselines").glob("*/results.json"):
         baseline, task = next((b, file.parent.name[len(b) + 1:]) for b in
@@ -47,7 +44,7 @@ def table(out: Path, specialists: dict[str, str]) -> str:
     policies, baselines = scores(out)
     lines = ["| task | policy | mean Z (seeds) | specialist (seeds) | best baseline | greedy | "
              "gap to best | gap to greedy |", "|---|---|---|---|---|---|---|---|"]
-    for task in sorted(baselines, key=lambda t: (t[0] == "M", t)):
+    for task in sorted(set(baselines) & set(policies), key=lambda t: (t[0] == "M", t)):
         best = max(baselines[task], key=baselines[task].get)
         for label, z in sorted(policies[task].items()):
             mean = statistics.fmean(z)

@@ -40,9 +40,9 @@ def test_a_model_override_makes_the_recipes_model_section_that_model():
     assert soft.sections["model"]["name"] == "gnn" and soft.sections["model"]["no_reversal"]
     assert soft.sections["train"]["dagger_temperature"] == 0.05
     assert soft.sections["model"]["prior"] is None and soft.sections["env"]["last_move"]
-    universal = by_name()["student_universal_v1"]  # the soft student, over five tasks
+    universal = by_name()["student_universal_v1"]  # the soft student, over four tasks
     assert universal.sections["train"]["dagger_temperature"] == 0.05
-    assert len(universal.sections["train"]["configs"]) == 5
+    assert len(universal.sections["train"]["configs"]) == 4
     assert not soft.sections["train"]["configs"]
 
 
