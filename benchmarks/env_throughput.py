@@ -6,9 +6,10 @@ For each grid, number of agents N and batch size B it times, per step of all B e
   :func:`~covrl.envs.step.compiled_step` (compilation timed separately);
 - ``env default`` / ``env eager`` / ``env compiled``: ``CoverageEnv.step`` through TorchRL,
   with the default ``compile="auto"`` / ``compile=False`` / ``compile=True``;
-- ``collector``: the training's collector (:func:`covrl.train.make_collector`) with a random
-  policy on the compiled env, keeping what training keeps (the maps the paper's actor does not
-  read, ``z`` and ``awareness``, not written, as in :func:`covrl.train.make_train_env`);
+- ``collector``: the training's collector in one process
+  (:func:`covrl.learning.collectors.make_collector`) with a random policy on the compiled env,
+  keeping what training keeps (the maps the paper's actor does not read, ``z`` and
+  ``awareness``, not written, as in :func:`covrl.learning.collectors.make_train_env`);
 - ``reference``: :class:`covrl.envs.reference.ReferenceCoverage`, Python loops over envs and
   agents. Its cost is linear in B, so it is timed at B <= 4 and extrapolated to B;
 - ``floor``: one ``torch`` copy of as many bytes as a step must at least read and write (the
@@ -47,7 +48,7 @@ from covrl.envs import CoverageEnv
 from covrl.envs import step as step_module
 from covrl.envs.malloc import keep_freed_memory
 from covrl.envs.reference import ReferenceCoverage
-from covrl.learning.loop import make_collector
+from covrl.learning.collectors import make_collector
 
 PATHS = ("pure eager", "pure compiled", "env default", "env eager", "env compiled", "collector",
          "reference")

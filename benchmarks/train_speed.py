@@ -6,8 +6,8 @@ For each recipe and N (30x30, sigma = 5, R = 15 unless overridden) it times a fe
 of the training loop (``covrl.learning.loop``'s collector, GAE and PPO update, after one warm-up
 iteration) and, in the same run, two floors:
 
-- **env floor**: the training's env alone (``covrl.learning.loop.make_train_env``: same B, same
-  compiled-or-not step, same outputs), stepped as many times with random actions, no policy;
+- **env floor**: the training's env alone (``covrl.learning.collectors.make_train_env``: same
+  B, same compiled-or-not step, same outputs), stepped as many times with random actions, no policy;
 - **network floor**: the same network passes on random tensors of the same shapes, with no
   TorchRL around them: the actor's forward at every step (B envs), the critic's forward on
   the batch and on the next states of its last steps (GAE), then ``epochs`` x minibatches
@@ -35,7 +35,8 @@ from tensordict.nn import TensorDictModule
 
 from covrl.config import compose_config
 from covrl.learning.algorithms import StateValues, make_critic, make_loss, make_optimizer
-from covrl.learning.loop import make_collector, make_train_env, ppo_update
+from covrl.learning.collectors import make_collector, make_train_env
+from covrl.learning.loop import ppo_update
 from covrl.learning.models.mlp import OnInputs
 from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.runs import start

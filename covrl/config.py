@@ -10,6 +10,7 @@ model's parameters.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from covrl.baselines import BASELINES
 from covrl.envs.params import CoverageParams
 from covrl.learning.algorithms import ALGOS
+from covrl.learning.collectors import BACKENDS
 from covrl.learning.imitation import placement
 from covrl.learning.models import MODELS, ModelConfig
 from covrl.learning.models.mlp import ACTIVATIONS
@@ -76,6 +78,8 @@ class AlgoConfig:
 class TrainConfig:
     episodes: int = MISSING
     num_envs: int = MISSING
+    collectors: int = MISSING
+    collector_backend: str = MISSING
     lr: float = MISSING
     seed: int = MISSING
     gamma: float = MISSING
@@ -258,6 +262,15 @@ def validate(cfg) -> None:
              "train.teacher_bases", list(t.teacher_bases), f"a non-empty list of {bases}")
     for key in ("critic_coef", "critic_only_iterations", "dagger_iterations"):
         _require(t[key] >= 0, f"train.{key}", t[key], ">= 0")
+    _require(t.collectors >= 1 and t.num_envs % t.collectors == 0, "train.collectors",
+             t.collectors, f">= 1 and a divisor of train.num_envs={t.num_envs} (each worker "
+             f"steps num_envs / collectors envs)")
+    _require(t.collector_backend in BACKENDS, "train.collector_backend", t.collector_backend,
+             f"one of {BACKENDS}")
+    _require(t.collectors == 1 or t.collector_backend != "ray"
+             or importlib.util.find_spec("ray") is not None, "train.collector_backend",
+             t.collector_backend, "process, or ray with ray installed (pip install "
+             "'covrl[ray]')")
     _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
              f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "
              f"each env)")

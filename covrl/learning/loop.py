@@ -14,22 +14,19 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
-from torchrl.collectors import Collector
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 from tqdm import tqdm
 
-from covrl.envs import CoverageEnv
-from covrl.envs.coverage import MAPS, env_kwargs
 from covrl.envs.rewards import REWARD_TERMS
 from covrl.evaluation.rollout import evaluate
 from covrl.learning.algorithms import (
     LEARNING_REWARD,
-    critic_reads_state,
     make_critic,
     make_loss,
     make_optimizer,
 )
 from covrl.learning.checkpoint import TrainingCheckpoint
+from covrl.learning.collectors import WorkerLost, Workers, make_collector, make_train_env
 from covrl.learning.imitation import dagger
 from covrl.learning.interrupt import StopRequest
 from covrl.learning.models.gnn import retarget
@@ -40,21 +37,6 @@ from covrl.runs import run_once
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
-
-
-def make_train_env(cfg, maps=()) -> CoverageEnv:
-    """The training env, with no transforms (each costs a pass over the step's tensordict at
-    every step): the maps the model does not read are not written (the logs read ``mean_z``),
-    the episode reward is summed from the batch and the reward scaled for GAE in
-    :func:`ppo_update`. ``env.compile=auto`` compiles the step at any batch size here: a
-    training run steps the same shape ``episodes * max_steps / num_envs`` times (25,000 for
-    the paper), so the seconds of compiling always pay. ``maps``: more maps to output (DAgger's
-    teacher reads ``z`` and ``awareness``)."""
-    compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
-    return CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
-                       maps=[k for k in MAPS if k in cfg.model.inputs or k in maps],
-                       global_state=critic_reads_state(cfg.model, cfg.algo),
-                       **env_kwargs(cfg.env, compile=compile_choice))
 
 
 def episode_metrics(data: TensorDictBase) -> dict[str, float]:
@@ -75,18 +57,6 @@ def episode_metrics(data: TensorDictBase) -> dict[str, float]:
                                                           n_alive).mean())
     metrics["connectivity/mean_lambda2"] = float(nxt["lambda2"].mean())
     return metrics
-
-
-def make_collector(env, policy, frames_per_batch: int, total_frames: int, device) -> Collector:
-    """One episode of every env per batch. ``return_same_td``: the loop is done with each
-    batch (the update reads it in place) before the next is collected, so the collector's
-    copy of its whole batch every iteration (one more rollout in memory, ~20% of collection
-    time) is not needed.
-    ``track_traj_ids=False``: GAE finds the episodes' ends by their done flags, and nothing
-    reads the trajectory ids the collector would update at every step."""
-    return Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
-                     device=device, storing_device=device, return_same_td=True,
-                     track_traj_ids=False, auto_register_policy_transforms=False)
 
 
 def rows(data: TensorDictBase, index: torch.Tensor) -> TensorDictBase:
@@ -232,8 +202,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
 
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
-    collector = make_collector(env, policy, frames_per_batch,
-                               max(total_frames - frames, frames_per_batch), device)
+    remaining = max(total_frames - frames, frames_per_batch)
+    collector = make_collector(env, policy, frames_per_batch, remaining, device) \
+        if cfg.train.collectors == 1 else Workers(cfg, RolloutPolicy(actor), remaining, iteration)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     first = iteration  # of this process: a resumed run starts later
     tick = time.perf_counter()
@@ -264,6 +235,10 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
         except KeyboardInterrupt:  # a second signal, at once: the save may hold part of an update
             if not stop:
                 raise
+        except WorkerLost as lost:  # between updates: the checkpoint holds the last one whole
+            checkpoint.save(iteration, frames)
+            raise WorkerLost(f"{lost}; the run stopped after iteration {iteration}, its "
+                             f"checkpoint resumes it: train.resume={checkpoint.path}") from lost
         finally:
             collector.shutdown()
             gc.unfreeze()  # collectable again: a multirun trains its next run in this process

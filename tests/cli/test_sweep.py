@@ -1,6 +1,7 @@
 """The Table I sweep: its grid, its launchers, and re-runs that skip finished runs."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -24,6 +25,7 @@ def test_table1_sweeps_the_paper_grid_for_both_algorithms(cfg_of):
     ("local", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
     ("slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
     ("slurm_local", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher"),
+    ("ray", "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher"),
 ])
 def test_launcher_configs_compose(launcher, target, cfg_of):
     cfg = cfg_of("experiment=table1", f"hydra/launcher={launcher}", return_hydra_config=True)
@@ -48,6 +50,20 @@ def test_submitit_sweep_runs_locally_and_a_rerun_skips(tmp_path, tiny_overrides)
     stamps = [p.stat().st_mtime_ns for p in results]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
     assert [p.stat().st_mtime_ns for p in results] == stamps
+
+
+def test_ray_sweep_runs_on_a_local_ray_instance(tmp_path, tiny_overrides):
+    """hydra/launcher=ray with no address starts Ray on this machine, as a cluster's head
+    would run the jobs (docs/cluster.md)."""
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    cmd = [sys.executable, "-m", "covrl.cli.train", "-m", "hydra/launcher=ray",
+           "+hydra.launcher.ray.init.include_dashboard=false", "train.seed=0,1",
+           f"hydra.sweep.dir={tmp_path}", *tiny_overrides(), "threads=1"]
+    env = {**os.environ, "RAY_ADDRESS": ""}  # not a cluster the caller's shell names
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300, env=env)
+    results = sorted(tmp_path.glob("*/results.json"))
+    assert [p.parent.name[-5:] for p in results] == ["seed0", "seed1"]
+    assert all(json.loads(p.read_text())["frames"] > 0 for p in results)
 
 
 def test_the_tuning_experiment_searches_ppo_with_optuna(cfg_of):

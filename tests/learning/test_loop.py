@@ -21,8 +21,9 @@ from covrl.envs import CoverageEnv
 from covrl.envs.params import CoverageParams
 from covrl.evaluation.rollout import evaluate
 from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.collectors import make_train_env
 from covrl.learning.interrupt import StopRequest
-from covrl.learning.loop import make_train_env, train
+from covrl.learning.loop import train
 from covrl.learning.policy import make_actor
 
 
@@ -179,7 +180,7 @@ def test_tiny_tree_residual_recipe_run(algo, tmp_path, tiny_cfg):
 def test_rollouts_keep_only_what_the_learner_reads(tiny_cfg):
     """The maps the model does not read and the actor's input concatenation are no keys of the
     collected batch, and the collector hands out one batch, refilled each iteration."""
-    from covrl.learning.loop import make_collector, make_train_env
+    from covrl.learning.collectors import make_collector
     from covrl.learning.policy import make_actor
 
     cfg = tiny_cfg()
@@ -203,7 +204,8 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     """``train.reward_scale`` scales what GAE reads, not the batch's rewards: the logged
     episode reward is each agent's raw eq. (8) summed over its episode, after the update."""
     from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
-    from covrl.learning.loop import episode_metrics, make_collector, ppo_update
+    from covrl.learning.collectors import make_collector
+    from covrl.learning.loop import episode_metrics, ppo_update
 
     cfg = tiny_cfg("train.reward_scale=0.25")
     env = make_train_env(cfg)
@@ -234,7 +236,8 @@ def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(ove
     itself, as TorchRL's reference script calls it. The batch holds one episode and three
     steps of each env: an episode ends inside it, and its last next states follow no step."""
     from covrl.learning.algorithms import make_critic, make_loss, make_optimizer
-    from covrl.learning.loop import make_collector, ppo_update
+    from covrl.learning.collectors import make_collector
+    from covrl.learning.loop import ppo_update
 
     cfg = tiny_cfg(*overrides, "train.epochs=1")
     env = make_train_env(cfg)
@@ -296,7 +299,6 @@ def test_minibatches_are_the_replay_buffers_and_each_epoch_covers_every_frame():
 
 
 def test_training_compiles_its_env_under_auto(tiny_cfg):
-    from covrl.learning.loop import make_train_env
 
     assert make_train_env(tiny_cfg("env.compile=auto")).step_compiled
     assert not make_train_env(tiny_cfg("env.compile=false")).step_compiled
@@ -315,7 +317,6 @@ def test_tiny_training_run(algo, tmp_path, tiny_cfg):
     # parameters moved away from their seeded initialisation
     fresh = tiny_cfg(f"algo={algo}", "train.episodes=1")
     torch.manual_seed(fresh.train.seed)
-    from covrl.learning.loop import make_train_env
     from covrl.learning.policy import make_actor
     initial = make_actor(make_train_env(fresh), fresh.model, "cpu").state_dict()
     changed = [not torch.equal(initial[k], v) for k, v in saved["actor"].items()]
@@ -513,7 +514,6 @@ def test_a_residual_run_starts_as_its_prior_and_first_trains_only_its_critic(tmp
     train.critic_only_iterations (5) iterations only the critic learns, so after 2 the
     actor's weights are still its initial ones."""
     from covrl.cli.baseline import run as run_baseline
-    from covrl.learning.loop import make_train_env
     from covrl.learning.policy import make_actor
 
     cfg = tiny_cfg("recipe=formation_residual_v1", "model.prior_logit=1000")

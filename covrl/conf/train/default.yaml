@@ -4,6 +4,8 @@ defaults:
 
 episodes: 500             # total frames = episodes * env.max_steps (the paper: 500)
 num_envs: 10              # parallel envs; one iteration = one episode in each
+collectors: 1             # who steps the envs: 1, this process; K > 1, K workers of num_envs / K envs each (docs/cluster.md)
+collector_backend: process  # the workers (collectors > 1): process (on this machine) or ray (the Ray cluster RAY_ADDRESS names, else a local one; the ray extra)
 lr: 0.001                 # the paper's learning rate
 seed: 0
 gamma: 0.99
