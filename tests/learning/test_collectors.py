@@ -32,7 +32,8 @@ def logits_of(actor, data):
 
 
 @pytest.mark.parametrize("backend", ["process", "ray"])
-def test_workers_fill_the_batch_and_run_the_weights_sent_them(backend, tiny_cfg, request):
+def test_workers_fill_the_batch_run_the_weights_sent_them_and_die_loudly(backend, tiny_cfg,
+                                                                         request):
     if backend == "ray":
         request.getfixturevalue("ray_session")
     cfg = tiny_cfg("train.collectors=2", f"train.collector_backend={backend}")
@@ -40,7 +41,7 @@ def test_workers_fill_the_batch_and_run_the_weights_sent_them(backend, tiny_cfg,
     torch.manual_seed(0)
     actor = make_actor(make_train_env(cfg), cfg.model, "cpu")
     frames = cfg.train.num_envs * cfg.env.max_steps
-    workers = Workers(cfg, RolloutPolicy(actor), 2 * frames, iteration=0)
+    workers = Workers(cfg, RolloutPolicy(actor), 3 * frames, iteration=0)
     try:
         batches = iter(workers)
         first = next(batches)
@@ -58,6 +59,12 @@ def test_workers_fill_the_batch_and_run_the_weights_sent_them(backend, tiny_cfg,
         # (the actor's threads sum in their own order: float32 noise)
         torch.testing.assert_close(second.get(key), logits_of(actor, second), atol=1e-4,
                                    rtol=1e-4)
+        if backend == "ray":  # a process worker's death is the training's case below
+            import ray
+
+            ray.kill(workers.collector.remote_collectors[0])
+            with pytest.raises(WorkerLost, match="ray backend"):
+                next(batches)
     finally:
         workers.shutdown()
 
@@ -84,7 +91,7 @@ def workers_of(pid: int) -> list[int]:
 
 def test_a_killed_worker_ends_the_run_with_its_resume_command_and_it_resumes(tmp_path,
                                                                               tiny_cfg):
-    cfg = tiny_cfg("train.collectors=2", "env.max_steps=200", "train.episodes=40",
+    cfg = tiny_cfg("train.collectors=2", "env.max_steps=100", "train.episodes=24",
                    "train.minibatch_size=200")
     validate(cfg)
     last = tmp_path / "checkpoints" / "last.pt"
@@ -102,24 +109,8 @@ def test_a_killed_worker_ends_the_run_with_its_resume_command_and_it_resumes(tmp
         train(cfg, tmp_path)
     killer.join()
     stopped = torch.load(last, weights_only=False)
-    assert 1 <= stopped["iteration"] < 10
+    assert 1 <= stopped["iteration"] < 6
     result = train(cfg, tmp_path)  # the run dir's checkpoint resumes it
-    assert result["iterations"] == 10
-    assert result["frames"] == 40 * 200
+    assert result["iterations"] == 6
+    assert result["frames"] == 24 * 100
 
-
-def test_a_ray_worker_that_dies_is_a_lost_worker(tiny_cfg, ray_session):
-    import ray
-
-    cfg = tiny_cfg("train.collectors=2", "train.collector_backend=ray")
-    actor = make_actor(make_train_env(cfg), cfg.model, "cpu")
-    frames = cfg.train.num_envs * cfg.env.max_steps
-    workers = Workers(cfg, RolloutPolicy(actor), 2 * frames, iteration=0)
-    try:
-        batches = iter(workers)
-        next(batches)
-        ray.kill(workers.collector.remote_collectors[0])
-        with pytest.raises(WorkerLost, match="ray backend"):
-            next(batches)
-    finally:
-        workers.shutdown()
