@@ -185,7 +185,6 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     torch.manual_seed(cfg.train.seed)
     env = make_train_env(cfg)
     actor = make_actor(env, cfg.model, device)
-    policy = RolloutPolicy(actor, compile=env.step_compiled)  # the actor, for rollouts
     critic = make_critic(env, cfg.model, cfg.algo, device)
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
@@ -203,8 +202,11 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
     total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
     remaining = max(total_frames - frames, frames_per_batch)
-    collector = make_collector(env, policy, frames_per_batch, remaining, device) \
-        if cfg.train.collectors == 1 else Workers(cfg, RolloutPolicy(actor), remaining, iteration)
+    if cfg.train.collectors == 1:  # the actor for rollouts, compiled with the step
+        policy = RolloutPolicy(actor, compile=env.step_compiled)
+        collector = make_collector(env, policy, frames_per_batch, remaining, device)
+    else:
+        collector = Workers(cfg, RolloutPolicy(actor), remaining, iteration)
     bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
     first = iteration  # of this process: a resumed run starts later
     tick = time.perf_counter()
