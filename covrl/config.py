@@ -82,6 +82,7 @@ class TrainConfig:
     collector_backend: str = MISSING
     lr: float = MISSING
     seed: int = MISSING
+    seeds: list[int] = MISSING
     gamma: float = MISSING
     lmbda: float = MISSING
     clip_epsilon: float = MISSING
@@ -271,6 +272,11 @@ def validate(cfg) -> None:
              or importlib.util.find_spec("ray") is not None, "train.collector_backend",
              t.collector_backend, "process, or ray with ray installed (pip install "
              "'covrl[ray]')")
+    _require(len(set(t.seeds)) == len(t.seeds) and all(s >= 0 for s in t.seeds),
+             "train.seeds", list(t.seeds), "[] (one run, of train.seed) or distinct seeds >= 0")
+    _require(not t.seeds or (t.dagger_iterations == 0 and t.collectors == 1), "train.seeds",
+             list(t.seeds), f"[] with train.dagger_iterations={t.dagger_iterations} or "
+             f"train.collectors={t.collectors} (seeds side by side train PPO in this process)")
     _require(t.episodes % t.num_envs == 0, "train.episodes", t.episodes,
              f"a multiple of train.num_envs={t.num_envs} (one iteration is one episode in "
              f"each env)")

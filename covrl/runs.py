@@ -60,9 +60,8 @@ def machine(device: str) -> str:
 
 
 def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
-    """``job()`` -> its result, written to ``run_dir / results.json`` with ``method``, the
-    resolved ``config``, ``git_revision``, ``wall_seconds``, ``finished_at`` (UTC, ISO 8601)
-    and ``machine`` added; returns that payload.
+    """``job()`` -> its result, written to ``run_dir / results.json`` by :func:`finish`;
+    returns that payload.
 
     A run dir that already holds ``results.json`` is done: its payload is returned and
     ``job`` is not called, so a re-run sweep skips finished runs.
@@ -72,12 +71,18 @@ def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
         print(f"{done} exists: skipping this run")
         return json.loads(done.read_text())
     started = time.perf_counter()
-    result = job()
+    return finish(cfg, run_dir, method, job(), started)
+
+
+def finish(cfg, run_dir: Path, method: str, result: dict, started: float) -> dict:
+    """``result`` with ``method``, the resolved ``config``, ``git_revision``,
+    ``wall_seconds`` (since ``started``, a ``time.perf_counter()``), ``finished_at`` (UTC,
+    ISO 8601) and ``machine`` added, written to ``run_dir / results.json``; returns it."""
     result.update(method=method, config=OmegaConf.to_container(cfg, resolve=True),
                   git_revision=git_revision(), wall_seconds=time.perf_counter() - started,
                   finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   machine=machine(cfg.device))
-    write_json_atomic(done, result)
+    write_json_atomic(Path(run_dir) / RESULTS, result)
     env = cfg.env
     print(f"{method} N={env.n_agents} sigma={env.sensing_radius} R={env.comm_range}: "
           f"{table1_row(result)}")

@@ -42,8 +42,13 @@ def scalars(run: Path) -> tuple[list[str], list[list]]:
 
 def export(src: Path, dest: Path, curves: bool = False) -> int:
     count = 0
-    for done in sorted(src.glob("*/results.json")):
-        out = dest / done.parent.name
+    # a run of seeds side by side (train.seeds) holds each seed's run in <run>/seed<s>/:
+    # exported as <run>_seed<s>, the name its single-seed run would have in the sweep
+    runs = [(done, done.parent.name) for done in src.glob("*/results.json")]
+    runs += [(done, f"{done.parent.parent.name}_{done.parent.name}")
+             for done in src.glob("*/seed*/results.json")]
+    for done, name in sorted(runs):
+        out = dest / name
         out.mkdir(parents=True, exist_ok=True)
         (out / "results.json").write_text(json.dumps(compact(json.loads(done.read_text()), curves)))
         for again in sorted(done.parent.glob("*/evaluation.json")):  # covrl-evaluate's

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Table I again (`make table1`): every baseline on the twelve configurations, then the
 # frozen recipes x the twelve configurations (recipe=paper with IPPO and MAPPO, a recipe that
-# pins its algorithm with that one), one training seed at a time (every cell gets seed 0 before
-# any gets seed 1, so a sweep cut short is still a whole table), then the report. Resumable at
-# any point: a finished run (results.json) is skipped and an interrupted one resumes from its
-# checkpoint, also on a fresh machine for the runs committed under docs/results/runs/ (below).
+# pins its algorithm with that one), the seeds of a cell trained side by side in one process
+# (train.seeds: each seed's run in <cell>/seed<s>/, as its single-seed run), then the report.
+# Resumable at any point: a finished run (results.json) is skipped and an interrupted one
+# resumes from its checkpoint, also on a fresh machine for the runs committed under
+# docs/results/runs/ (below).
 # Spread it over machines with RECIPES / SEEDS and merge by giving covrl-report every folder.
 #   bash experiments/table1.sh                                  # paper, tree_residual_*_v1, seeds 0 1 2
 #   RECIPES=shield_shared_v1 bash experiments/table1.sh        # committed: finds its 72 runs done
@@ -30,11 +31,13 @@ frozen_name() {  # <algo>_<recipe then>_<config> -> <algo>_<frozen recipe>_<conf
     *) echo "$1" ;;
   esac
 }
+# A trained run <cell>_seed<s> is found as <cell>/seed<s>/, where train.seeds writes it.
 for kept in docs/results/runs/table1/*/ docs/results/runs/table1_baselines/*/; do
   [ -f "$kept/results.json" ] || continue
   case "$kept" in
     *baselines*) into=multirun/baselines; name=$(basename "$kept") ;;
-    *) into=multirun/table1; name=$(frozen_name "$(basename "$kept")") ;;
+    *) into=multirun/table1; name=$(frozen_name "$(basename "$kept")")
+       name="${name%_seed*}/seed${name##*_seed}" ;;
   esac
   [ -f "$into/$name/results.json" ] || { mkdir -p "$into/$name" && cp "$kept"/* "$into/$name/"; }
 done
@@ -46,13 +49,14 @@ baselines=$($bin/python -c "from covrl.baselines import BASELINES; print(','.joi
 $bin/covrl-baseline -m baseline="$baselines" env.n_agents=2,4,6 \
   env.sensing_radius=5.0,7.0 env.comm_range=5.0,15.0 threads=1 eval.gif=false \
   hydra.sweep.dir=multirun/baselines hydra/launcher=local hydra.launcher.n_jobs="$jobs"
-for seed in $seeds; do
-  for recipe in $recipes; do
-    # the algorithm a recipe pins (recipe_algo in its YAML), else both
-    algos=$(sed -n 's/^recipe_algo: *//p' "covrl/conf/recipe/$recipe.yaml")
-    $bin/covrl-train -m experiment=table1 recipe="$recipe" algo="${algos:-ippo,mappo}" \
-      train.seed="$seed" hydra/launcher=local hydra.launcher.n_jobs="$jobs" threads=1 logger=csv
-  done
+seed_list="[$(echo $seeds | tr ' ' ,)]"
+for recipe in $recipes; do
+  # the algorithm a recipe pins (recipe_algo in its YAML), else both
+  algos=$(sed -n 's/^recipe_algo: *//p' "covrl/conf/recipe/$recipe.yaml")
+  $bin/covrl-train -m experiment=table1 recipe="$recipe" algo="${algos:-ippo,mappo}" \
+    train.seeds="$seed_list" \
+    'hydra.sweep.subdir=${algo.name}_${recipe}_N${env.n_agents}_s${env.sensing_radius}_R${env.comm_range}' \
+    hydra/launcher=local hydra.launcher.n_jobs="$jobs" threads=1 logger=csv
 done
 $bin/covrl-report multirun/table1 multirun/baselines --out docs/results
 # then, to keep the runs: experiments/export_runs.py multirun/table1 docs/results/runs/table1

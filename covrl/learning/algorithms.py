@@ -16,6 +16,7 @@ from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 from covrl.learning.models import inputs_of, network
 from covrl.learning.models.mlp import ACTIVATIONS, AgentMLP
 from covrl.learning.policy import ACTION
+from covrl.learning.seeds import SeedsPopArt, seeds_of
 
 ALGOS = {"ippo": False, "mappo": True}  # name -> centralised critic
 # eq. (8) times train.reward_scale, what GAE reads (covrl.learning.loop.ppo_update writes it)
@@ -62,10 +63,14 @@ def make_critic(env, model_cfg, algo_cfg, device) -> ValueOperator:
 
 def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
     """IPPOLoss / MAPPOLoss (the same clipped objective; named for what the critic sees),
-    with per-agent advantage normalisation and multi-agent GAE."""
+    with per-agent advantage normalisation and multi-agent GAE; for ``train.seeds``' stacked
+    actor and critic (:mod:`covrl.learning.seeds`) all of it per seed."""
     loss_class = MAPPOLoss if algo_cfg.centralised_critic else IPPOLoss
-    value_norm = (PopArtValueNorm(shape=(env.n_agents, 1), device=device)
-                  if train_cfg.value_norm else None)
+    seeds = len(seeds_of(train_cfg))
+    value_norm = None
+    if train_cfg.value_norm:
+        value_norm = (PopArtValueNorm(shape=(env.n_agents, 1), device=device) if seeds == 1
+                      else SeedsPopArt(seeds, (env.n_agents, 1), device=device))
     loss = loss_class(
         actor,
         critic,
@@ -74,6 +79,10 @@ def make_loss(actor, critic, env, algo_cfg, train_cfg, device):
         entropy_coeff=train_cfg.entropy_coef,
         critic_coeff=train_cfg.critic_coef,
         normalize_advantage=True,
+        # seeds side by side (covrl.learning.seeds): minibatches [S, M], each seed's own
+        # statistics, and each seed's terms reduced by covrl.learning.loop.ppo_update
+        **({} if seeds == 1 else {"normalize_advantage_exclude_dims": (0, -2),
+                                  "reduction": "none"}),
     )
     loss.set_keys(
         reward=LEARNING_REWARD,

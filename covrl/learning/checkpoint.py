@@ -84,12 +84,16 @@ class TrainingCheckpoint:
     module (critic, value normalisation), the optimiser, the counters, every RNG state, the
     env's generator and the checkpoint selection's scores and best weights
     (:class:`covrl.learning.selection.Selection`), with the resolved config (which rebuilds
-    the actor for evaluation)."""
+    the actor for evaluation). Seeds side by side (``train.seeds``, :mod:`covrl.learning.seeds`)
+    save their stacked modules, one selection state a seed and the state of each seed's
+    minibatch generator; such a checkpoint resumes that training, and each seed's run dir
+    gets a checkpoint of its own policy at the end (:func:`save_policy`)."""
 
-    def __init__(self, path: Path, cfg, env, actor, loss_module, optim, selection):
+    def __init__(self, path: Path, cfg, env, actor, loss_module, optim, selections: list,
+                 generators: list):
         self.path, self.cfg = Path(path), cfg
         self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
-        self.selection = selection
+        self.selections, self.generators = selections, generators
         self.imitation: dict = {}  # DAgger's numbers for results.json, kept for a resumed run
 
     def restore(self, resume: str | None) -> tuple[int, int]:
@@ -105,17 +109,39 @@ class TrainingCheckpoint:
         self.optim.load_state_dict(saved["optimizer"])
         restore_rng_states(saved["rng"])
         self.env.set_rng_state(saved["env_rng"])
-        self.selection.load_state_dict(saved.get("selection"))
+        states = saved.get("selection")
+        for selection, state in zip(self.selections, states if isinstance(states, list)
+                                    else [states], strict=True):
+            selection.load_state_dict(state)
+        for generator, state in zip(self.generators, saved.get("generators", [None]),
+                                    strict=True):
+            if generator is not None:
+                generator.set_state(state)
         self.imitation = dict(saved.get("imitation", {}))
         return saved["iteration"], saved["frames"]
 
     def save(self, iteration: int, frames: int) -> None:
+        states = [selection.state_dict() for selection in self.selections]
+        stacked = len(self.selections) > 1
         save_checkpoint(self.path, actor=self.actor.state_dict(),
                         loss_module=self.loss_module.state_dict(),
                         optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
                         rng=rng_states(), env_rng=self.env.rng_state(),
-                        selection=self.selection.state_dict(), imitation=self.imitation,
-                        config=OmegaConf.to_container(self.cfg, resolve=True))
+                        selection=states if stacked else states[0], imitation=self.imitation,
+                        config=OmegaConf.to_container(self.cfg, resolve=True),
+                        **({"generators": [g.get_state() for g in self.generators]}
+                           if stacked else {}))
+
+
+def save_policy(path: Path, cfg, actor, selection, iteration: int, frames: int,
+                stack: Path) -> None:
+    """The checkpoint of one seed's policy trained side by side with others: its actor, its
+    selection and its single-seed config, which every reader of a policy reads
+    (:func:`policy_from_checkpoint`, ``covrl-evaluate checkpoint=``); ``stack`` names the
+    checkpoint of the whole training, which resumes it."""
+    save_checkpoint(path, actor=actor.state_dict(), selection=selection.state_dict(),
+                    iteration=iteration, frames=frames, stack=str(stack),
+                    config=OmegaConf.to_container(cfg, resolve=True))
 
 
 def misfits(actor, weights: dict) -> list[str]:

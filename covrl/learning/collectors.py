@@ -25,6 +25,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import MAPS, env_kwargs
 from covrl.learning.algorithms import critic_reads_state
+from covrl.learning.seeds import env_seed, seeds_of
 
 BACKENDS = ("process", "ray")
 
@@ -42,7 +43,9 @@ def make_train_env(cfg, maps=()) -> CoverageEnv:
     (25,000 for the paper), so the seconds of compiling always pay. ``maps``: more maps to
     output (DAgger's teacher reads ``z`` and ``awareness``)."""
     compile_choice = True if cfg.env.compile == "auto" else cfg.env.compile
-    return CoverageEnv(num_envs=cfg.train.num_envs, seed=cfg.train.seed, device=cfg.device,
+    seeds = seeds_of(cfg.train)  # side by side (covrl.learning.seeds): num_envs each
+    return CoverageEnv(num_envs=cfg.train.num_envs * len(seeds), seed=env_seed(seeds),
+                       device=cfg.device,
                        maps=[k for k in MAPS if k in cfg.model.inputs or k in maps],
                        global_state=critic_reads_state(cfg.model, cfg.algo),
                        **env_kwargs(cfg.env, compile=compile_choice))

@@ -8,6 +8,7 @@ actor, critic, collector, loss, loop. One iteration collects one episode in each
 from __future__ import annotations
 
 import gc
+import json
 import time
 from pathlib import Path
 
@@ -25,15 +26,16 @@ from covrl.learning.algorithms import (
     make_loss,
     make_optimizer,
 )
-from covrl.learning.checkpoint import TrainingCheckpoint
+from covrl.learning.checkpoint import TrainingCheckpoint, save_policy
 from covrl.learning.collectors import WorkerLost, Workers, make_collector, make_train_env
 from covrl.learning.imitation import dagger
 from covrl.learning.interrupt import StopRequest
 from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import RolloutPolicy, make_actor
+from covrl.learning.seeds import clip_grad_norm, seeds_of, stack, unstack
 from covrl.learning.selection import Selection
 from covrl.metrics import connectivity_score
-from covrl.runs import run_once
+from covrl.runs import RESULTS, finish, run_once
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
@@ -70,31 +72,46 @@ def rows(data: TensorDictBase, index: torch.Tensor) -> TensorDictBase:
     return out
 
 
-def minibatches(frames: TensorDictBase, size: int, epochs: int):
+def minibatches(frames: TensorDictBase, size: int, epochs: int, generators=(None,)):
     """``epochs`` passes over ``frames`` ``[F]`` in random minibatches of ``size``, without
     replacement, as TorchRL's ``SamplerWithoutReplacement`` draws them from the same generator
     (one ``torch.randperm`` an epoch, taken in order); a last, shorter one is left out. It
     replaces a replay buffer, which copied the batch into its storage and took 2.1 ms a
-    minibatch to 0.76 here (``docs/performance.md``)."""
-    n = frames.shape[0]
+    minibatch to 0.76 here (``docs/performance.md``).
+
+    With S ``generators`` (seeds side by side, :mod:`covrl.learning.seeds`) ``frames`` is S
+    seeds' ``[S * F]``, seed-major, and each minibatch ``[S, size]``: each seed's from its
+    own frames, drawn by its own generator (``None``: torch's default one)."""
+    seeds = len(generators)
+    n = frames.shape[0] // seeds
+    offsets = torch.arange(seeds, device=frames.device).unsqueeze(1) * n
     for _ in range(epochs):
-        for index in torch.randperm(n, device=frames.device).split(size)[:n // size]:
-            yield rows(frames, index)
+        order = torch.stack([torch.randperm(n, generator=g, device=frames.device)
+                             for g in generators]) + offsets  # [S, n]
+        for index in order.split(size, dim=1)[:n // size]:
+            if seeds == 1:
+                yield rows(frames, index[0])
+            else:
+                yield rows(frames, index.reshape(-1)).reshape(seeds, size)
 
 
-def values_of_states(critic, data: TensorDictBase) -> None:
+def values_of_states(critic, data: TensorDictBase, seeds: int = 1) -> None:
     """The critic's values of the states and of the next states of ``data`` ``[B, T]``,
     which the estimator reads (:func:`covrl.learning.algorithms.make_loss`); its own call
     stacks both into one batch first, a copy of every observation that took a third of its
     time. A step's next state is the state of the step after it unless its episode ended
     there (the collector writes ``step_mdp`` of one into the other), so the critic runs on
     the states, then on the next states only of the steps that end an episode or the batch:
-    one pass over the batch, not two."""
+    one pass over the batch, not two. With ``seeds`` side by side (``B = S * num_envs``) the
+    steps that end an episode in any seed's envs are taken in every seed's, so that each seed
+    gives the stacked critic as many."""
     key = critic.out_keys[0]
     value = critic(data).get(key)
     nxt = data.get("next")
     ends = nxt.get("done").reshape(data.shape).clone()
     ends[:, -1] = True
+    if seeds > 1:
+        ends = ends.unflatten(0, (seeds, -1)).any(0).repeat(seeds, 1)
     next_value = torch.empty_like(value)
     next_value[:, :-1] = value[:, 1:]
     at = ends.nonzero(as_tuple=True)
@@ -103,30 +120,46 @@ def values_of_states(critic, data: TensorDictBase) -> None:
 
 
 def ppo_update(loss_module, optim, data: TensorDictBase, train_cfg,
-               actor_learns: bool = True) -> TensorDictBase:
+               actor_learns: bool = True, generators=(None,)) -> TensorDictBase:
     """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
     as ``LEARNING_REWARD``), then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
     ``actor_learns`` only the critic's term is minimised (the first iterations of a residual
-    actor, ``train.critic_only_iterations``)."""
+    actor, ``train.critic_only_iterations``).
+
+    With S ``generators`` the batch is S seeds' side by side (:mod:`covrl.learning.seeds`):
+    each seed's minibatches from its own frames by its own generator, each loss term the mean
+    over a seed's frames, their sum over the seeds minimised (no seed's term reaches another
+    seed's weights), each seed's gradient clipped on its own; the loss terms and gradient
+    norms returned are ``[S]`` (the loss's other outputs, which mix the seeds, are not)."""
+    seeds = len(generators)
     terms = LOSS_TERMS if actor_learns else ("loss_critic",)
     data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
     with torch.no_grad():
-        values_of_states(loss_module.critic_network, data)
+        values_of_states(loss_module.critic_network, data, seeds)
         loss_module.value_estimator(data)
     frames = data.exclude("next").reshape(-1)  # with GAE done the loss reads no next state
-    size = min(train_cfg.minibatch_size, frames.numel())
+    size = min(train_cfg.minibatch_size, frames.numel() // seeds)
     losses = []
-    for batch in minibatches(frames, size, train_cfg.epochs):
+    for batch in minibatches(frames, size, train_cfg.epochs, generators):
         loss_vals = loss_module(batch)
-        loss = sum(loss_vals[k] for k in terms)
+        if seeds > 1:  # each seed's mean of each term (the loss reduced nothing)
+            loss_vals = loss_vals.named_apply(
+                lambda name, v: v.reshape(seeds, -1).mean(1) if name.startswith("loss_")
+                else v)
+        loss = sum(loss_vals[k].sum() for k in terms)
         loss.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(loss_module.parameters(),
-                                                   train_cfg.max_grad_norm)
+        grad_norm = clip_grad_norm(list(loss_module.parameters()), train_cfg.max_grad_norm,
+                                   seeds)
         optim.step()
         optim.zero_grad()
         losses.append(loss_vals.detach().set("grad_norm", grad_norm))
-    return torch.stack(losses).mean()
+    if seeds == 1:
+        return torch.stack(losses).mean()
+    # the loss's other outputs (clip fraction, entropy, ESS ...) are over all seeds at once
+    per_seed = [k for k, v in losses[0].items() if v.shape == (seeds,)]
+    return torch.stack([part.select(*per_seed) for part in losses]).apply(
+        lambda v: v.mean(0), batch_size=[])
 
 
 def make_logger(cfg, run_dir: Path):
@@ -135,21 +168,38 @@ def make_logger(cfg, run_dir: Path):
     return TensorboardLogger(exp_name="train", log_dir=str(run_dir / "tb"))
 
 
-def log_iteration(logger, bar, data: TensorDictBase, losses: TensorDictBase, frames: int,
-                  seconds: tuple[float, float]) -> None:
-    """Scalars of one iteration to the logger, a summary to the progress bar."""
+def seed_part(td: TensorDictBase, seed: int, seeds: int) -> TensorDictBase:
+    """Seed ``seed``'s part of ``td``: its envs' rows of a batch ``[S * num_envs, ...]``, or
+    its entries of ``ppo_update``'s ``[S]`` losses; ``td`` itself for one seed."""
+    if seeds == 1:
+        return td
+    if td.batch_dims == 0:
+        return td.apply(lambda v: v[seed])
+    return td.unflatten(0, (seeds, td.shape[0] // seeds))[seed]  # not -1: nested dims keep it
+
+
+def log_iteration(loggers: list, bar, data: TensorDictBase, losses: TensorDictBase,
+                  frames: int, seconds: tuple[float, float]) -> None:
+    """Scalars of one iteration to each seed's logger (one logger a seed, its part of
+    ``data`` and ``losses``), a summary to the progress bar (the seeds' mean)."""
     collect, update = seconds
-    metrics = episode_metrics(data)
-    metrics.update({f"loss/{key}": float(value) for key, value in losses.items()})
-    metrics.update({"time/collect_seconds": collect, "time/update_seconds": update,
-                    "time/fps": data.numel() / (collect + update)})
-    for key, value in metrics.items():
-        logger.log_scalar(key, value, step=frames)
+    seeds, shown = len(loggers), []
+    for seed, logger in enumerate(loggers):
+        part = seed_part(data, seed, seeds)
+        metrics = episode_metrics(part)
+        metrics.update({f"loss/{key}": float(value)
+                        for key, value in seed_part(losses, seed, seeds).items()})
+        metrics.update({"time/collect_seconds": collect, "time/update_seconds": update,
+                        "time/fps": part.numel() / (collect + update)})
+        for key, value in metrics.items():
+            logger.log_scalar(key, value, step=frames)
+        shown.append(metrics)
     bar.update(data.numel())
-    bar.set_postfix(fps=f"{metrics['time/fps']:.0f}",
-                    reward=f"{metrics['episode_reward/mean']:.0f}",
-                    Z=f"{metrics['awareness/mean_Z']:.3f}",
-                    conn=f"{metrics['connectivity/fraction_connected']:.2f}")
+    mean = {k: sum(m[k] for m in shown) / seeds for k in shown[0]}
+    bar.set_postfix(fps=f"{data.numel() / (collect + update):.0f}",
+                    reward=f"{mean['episode_reward/mean']:.0f}",
+                    Z=f"{mean['awareness/mean_Z']:.3f}",
+                    conn=f"{mean['connectivity/fraction_connected']:.2f}")
 
 
 def dagger_episodes(train_cfg) -> int:
@@ -169,45 +219,90 @@ def iterations(train_cfg) -> int:
     return train_cfg.episodes // train_cfg.num_envs
 
 
+def seed_config(cfg: DictConfig, seed: int) -> DictConfig:
+    """``cfg`` as a single-seed run of ``seed`` has it: how each of ``train.seeds``' runs
+    is labelled."""
+    return OmegaConf.merge(cfg, {"train": {"seed": seed, "seeds": []}})
+
+
+def networks(cfg: DictConfig, env, device) -> tuple[list, list]:
+    """Each seed's actor and critic (:func:`~covrl.learning.seeds.seeds_of`), built as its
+    single-seed run builds them: right after ``torch.manual_seed(seed)``."""
+    actors, critics = [], []
+    for seed in seeds_of(cfg.train):
+        torch.manual_seed(seed)
+        actors.append(make_actor(env, cfg.model, device))
+        critics.append(make_critic(env, cfg.model, cfg.algo, device))
+    return actors, critics
+
+
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train, checkpoint, evaluate; returns (and writes) the ``results.json`` payload. ``cfg``
     as :func:`covrl.config.validate` accepts it (``covrl-train`` checks it first).
 
     A run dir that already holds ``results.json`` is done (:func:`covrl.runs.run_once`);
-    one that holds a checkpoint is resumed.
+    one that holds a checkpoint is resumed. With ``train.seeds`` each seed's run is
+    ``run_dir / "seed<s>"``, written as a single-seed run of it would write it, and the
+    training of all of them resumes from ``run_dir``'s checkpoint; it returns the seeds'
+    ``mean_awareness``, their mean, and the ``results`` of each.
     """
-    return run_once(cfg, run_dir, cfg.algo.name, lambda: train_and_evaluate(cfg, Path(run_dir)))
+    run_dir = Path(run_dir)
+    if not cfg.train.seeds:
+        return run_once(cfg, run_dir, cfg.algo.name,
+                        lambda: train_and_evaluate(cfg, [run_dir], run_dir)[0])
+    dirs = [run_dir / f"seed{seed}" for seed in cfg.train.seeds]
+    if not all((d / RESULTS).exists() for d in dirs):
+        started = time.perf_counter()
+        for seed, d, result in zip(cfg.train.seeds, dirs,
+                                   train_and_evaluate(cfg, dirs, run_dir), strict=True):
+            if result is not None:
+                finish(seed_config(cfg, seed), d, cfg.algo.name, result, started)
+    results = [json.loads((d / RESULTS).read_text()) for d in dirs]
+    return {"mean_awareness": sum(r["mean_awareness"] for r in results) / len(results),
+            "results": results}
 
 
-def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
-    """The PPO loop of TorchRL's multi-agent recipe, then the Table I evaluation."""
+def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> list:
+    """The PPO loop of TorchRL's multi-agent recipe, then the Table I evaluation of each seed's
+    policy into its run dir (``run_dirs``, one a seed of :func:`~covrl.learning.seeds.seeds_of`;
+    ``None`` for a seed whose dir already holds ``results.json``). The checkpoint (and
+    DAgger's rounds) are ``home``'s; seeds side by side: :mod:`covrl.learning.seeds`."""
     device = cfg.device
-    torch.manual_seed(cfg.train.seed)
+    seeds = seeds_of(cfg.train)
+    cfgs = [seed_config(cfg, seed) for seed in seeds] if cfg.train.seeds else [cfg]
+    torch.manual_seed(seeds[0])
     env = make_train_env(cfg)
-    actor = make_actor(env, cfg.model, device)
-    critic = make_critic(env, cfg.model, cfg.algo, device)
+    actors, critics = networks(cfg, env, device)
+    actor, critic = stack(actors), stack(critics)  # the seed's own where there is one
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
-    selection = Selection(cfg, actor, device, iterations(cfg.train), compile=env.step_compiled)
-    checkpoint = TrainingCheckpoint(run_dir / "checkpoints" / "last.pt", cfg, env,
-                                    actor, loss_module, optim, selection)
+    generators = ([torch.Generator(device).manual_seed(seed) for seed in seeds]
+                  if len(seeds) > 1 else [None])  # of the minibatches; None: torch's default
+    selections = [Selection(c, a, device, iterations(cfg.train), compile=env.step_compiled)
+                  for c, a in zip(cfgs, actors, strict=True)]
+    # seeds side by side: their list names it, so other lists in the same dir start their own
+    name = "last.pt" if len(seeds) == 1 else f"seeds_{'_'.join(map(str, seeds))}.pt"
+    checkpoint = TrainingCheckpoint(home / "checkpoints" / name, cfg, env,
+                                    actor, loss_module, optim, selections, generators)
     iteration, frames = checkpoint.restore(cfg.train.resume)
-    logger = make_logger(cfg, run_dir)
+    loggers = [make_logger(c, d) for c, d in zip(cfgs, run_dirs, strict=True)]
     if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
         envs = [make_train_env(c, maps=("z", "awareness")) for c in task_configs(cfg)]
-        frames, checkpoint.imitation = dagger(envs, actor, cfg, logger, run_dir / "dagger")
+        frames, checkpoint.imitation = dagger(envs, actor, cfg, loggers[0], home / "dagger")
         retarget(actor, env)  # its constants: the run's own env's
         checkpoint.save(iteration, frames)
 
-    frames_per_batch = cfg.train.num_envs * cfg.env.max_steps
+    frames_per_batch = cfg.train.num_envs * cfg.env.max_steps  # of each seed
     total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
     remaining = max(total_frames - frames, frames_per_batch)
     if cfg.train.collectors == 1:  # the actor for rollouts, compiled with the step
         policy = RolloutPolicy(actor, compile=env.step_compiled)
-        collector = make_collector(env, policy, frames_per_batch, remaining, device)
+        collector = make_collector(env, policy, frames_per_batch * len(seeds),
+                                   remaining * len(seeds), device)
     else:
         collector = Workers(cfg, RolloutPolicy(actor), remaining, iteration)
-    bar = tqdm(total=total_frames, initial=frames, unit="frame", desc=cfg.algo.name)
+    bar = tqdm(total=total_frames * len(seeds), initial=frames * len(seeds), unit="frame",
+               desc=cfg.algo.name if len(seeds) == 1 else f"{cfg.algo.name}, seeds {seeds}")
     first = iteration  # of this process: a resumed run starts later
     tick = time.perf_counter()
     with StopRequest() as stop:
@@ -219,16 +314,19 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
                 starts_trained = cfg.model.prior is not None or cfg.train.dagger_iterations
                 actor_learns = not starts_trained or \
                     iteration >= cfg.train.critic_only_iterations
-                losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns)
+                losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns,
+                                    generators)
                 collector.update_policy_weights_()
-                iteration, frames = iteration + 1, frames + data.numel()
+                iteration, frames = iteration + 1, frames + data.numel() // len(seeds)
                 if iteration == first + 1:  # what exists after the first, which compiled,
                     gc.freeze()  # lives to the end: full collections need not walk it
-                log_iteration(logger, bar, data, losses, frames,
+                log_iteration(loggers, bar, data, losses, frames,
                               (collected - tick, time.perf_counter() - collected))
-                if selection.due(iteration):
-                    logger.log_scalar("validation/mean_awareness", selection(iteration),
-                                      step=frames)
+                if selections[0].due(iteration):
+                    unstack(actor, actors)  # each seed's actor, as its selection scores it
+                    for logger, selection in zip(loggers, selections, strict=True):
+                        logger.log_scalar("validation/mean_awareness", selection(iteration),
+                                          step=frames)
                 if iteration % cfg.train.checkpoint_every == 0:
                     checkpoint.save(iteration, frames)
                 if stop:  # asked during this iteration: its update is done, so stop here
@@ -249,14 +347,26 @@ def train_and_evaluate(cfg: DictConfig, run_dir: Path) -> dict:
     if stop:
         print(f"\ninterrupted: checkpoint at {checkpoint.path} (iteration {iteration}); "
               f"resume with train.resume={checkpoint.path}", flush=True)
-        flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
-        if flush is not None:
-            flush()
+        for logger in loggers:
+            flush = getattr(logger.experiment, "flush", None)  # TensorBoard buffers its events
+            if flush is not None:
+                flush()
         stop.end()
 
-    selection.apply()  # the selected actor, where the run selects one
-    # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
-    result = evaluate(RolloutPolicy(actor.eval()), cfg.env, cfg.eval, device, run_dir)
-    return {**result, **selection.summary(), **checkpoint.imitation, "recipe": cfg.recipe,
-            "frames": frames, "iterations": iteration,
-            "dagger_episodes": dagger_episodes(cfg.train)}
+    unstack(actor, actors)
+    results = []
+    for c, own, selection, run_dir in zip(cfgs, actors, selections, run_dirs, strict=True):
+        if (run_dir / RESULTS).exists():  # evaluated before this process was interrupted
+            results.append(None)
+            continue
+        selection.apply()  # the selected actor, where the run selects one
+        if len(seeds) > 1:
+            save_policy(run_dir / "checkpoints" / "last.pt", c, own, selection, iteration,
+                        frames, checkpoint.path)
+        # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
+        result = evaluate(RolloutPolicy(own.eval()), c.env, c.eval, device, run_dir)
+        results.append({**result, **selection.summary(), **checkpoint.imitation,
+                        "recipe": cfg.recipe, "frames": frames, "iterations": iteration,
+                        "dagger_episodes": dagger_episodes(cfg.train),
+                        **({"seeds_side_by_side": seeds} if len(seeds) > 1 else {})})
+    return results

@@ -8,6 +8,7 @@ collectors: 1             # who steps the envs: 1, this process; K > 1, K worker
 collector_backend: process  # the workers (collectors > 1): process (on this machine) or ray (the Ray cluster RAY_ADDRESS names, else a local one; the ray extra)
 lr: 0.001                 # the paper's learning rate
 seed: 0
+seeds: []                 # [0, 1, 2]: those seeds trained side by side in this process, each a run of its own in the run dir's seed<s>/ (train.seed unused); []: one run, of train.seed
 gamma: 0.99
 lmbda: 0.95               # GAE lambda
 clip_epsilon: 0.2
