@@ -118,13 +118,17 @@ class RolloutTeacher(TensorDictModuleBase):
         self._sims: dict[int, tuple[CoverageEnv, list]] = {}
 
     def simulator(self, b: int) -> tuple[CoverageEnv, list]:
-        """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters, and the bases as its
+        """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters (without the student's
+        views), and the bases as its
         continuations run them (compiled where its step is: the greedy base is most of a
         continuation's time, 25 -> 15 ms a step at B = 320, the same moves), made once per
         size."""
         if b not in self._sims:
             p = self.params
             kwargs = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
+            # no student's views: outputs only, which no base reads, and at N = 16 on 60x60
+            # most of a continuation's step
+            kwargs.update(view_radius=0, coarse_size=0)
             sim = CoverageEnv(num_envs=b, device=self.device, maps=("z",), compile=self.compile,
                               **kwargs)
             bases = self.bases if not sim.step_compiled else [

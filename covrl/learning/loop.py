@@ -243,8 +243,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     A run dir that already holds ``results.json`` is done (:func:`covrl.runs.run_once`);
     one that holds a checkpoint is resumed. With ``train.seeds`` each seed's run is
     ``run_dir / "seed<s>"``, written as a single-seed run of it would write it, and the
-    training of all of them resumes from ``run_dir``'s checkpoint; it returns the seeds'
-    ``mean_awareness``, their mean, and the ``results`` of each.
+    training of all of them resumes from ``run_dir``'s checkpoint; it returns the mean of the
+    seeds' ``mean_awareness`` under that key and each seed's payload under ``results``.
     """
     run_dir = Path(run_dir)
     if not cfg.train.seeds:

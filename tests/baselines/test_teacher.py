@@ -103,6 +103,24 @@ def test_compiled_continuations_take_the_eager_teachers_moves():
         td = step_mdp(env.step(td.set(("agents", "action"), ours)))
 
 
+def test_the_students_views_change_none_of_its_moves_or_values():
+    """Its continuations leave out the student's views (outputs only): an env with them gets
+    the moves and scores of one without."""
+    plain = CoverageEnv(num_envs=3, n_agents=3, seed=4, **SMALL)
+    viewed = CoverageEnv(num_envs=3, n_agents=3, seed=4, view_radius=2, coarse_size=3, **SMALL)
+    sim, _ = RolloutTeacher(viewed, horizon=4, compile=False).simulator(6)
+    assert "local_view" not in sim.observation_spec["agents"].keys()
+    teachers = [RolloutTeacher(e, horizon=4, compile=False) for e in (plain, viewed)]
+    tds = [e.reset() for e in (plain, viewed)]
+    for _ in range(3):
+        outs = [t(td.clone()) for t, td in zip(teachers, tds, strict=True)]
+        for key in (("agents", "action"), ("agents", "teacher_value")):
+            assert torch.equal(outs[0][key], outs[1][key])
+        move = outs[0]["agents", "action"]
+        tds = [step_mdp(e.step(td.set(("agents", "action"), move)))
+               for e, td in zip((plain, viewed), tds, strict=True)]
+
+
 def test_its_values_score_each_agents_moves_and_its_move_is_their_best():
     """``teacher_value [B, N, 5]``: the taken move is the best candidate's, so its deviating
     agent's value is the largest of all, and every agent's base move scores the same (it is
