@@ -67,9 +67,9 @@ def main() -> None:
           f"{TARGET}x one")
     with tempfile.TemporaryDirectory() as tmp:
         for recipe in args.recipes:
+            one_iteration = compose_config("config", [f"recipe={recipe}"]).train.num_envs
             for seeds in (None, SEEDS):  # warm-up: one iteration of each shape
-                cfg_episodes = compose_config("config", [f"recipe={recipe}"]).train.num_envs
-                run(recipe, cfg_episodes, seeds, Path(tmp) / f"warm_{recipe}_{bool(seeds)}")
+                run(recipe, one_iteration, seeds, Path(tmp) / f"warm_{recipe}_{bool(seeds)}")
             one, one_it = run(recipe, args.episodes, None, Path(tmp) / f"{recipe}_one")
             three, three_it = run(recipe, args.episodes, SEEDS, Path(tmp) / f"{recipe}_three")
             verdict = "PASS" if three / one <= TARGET else "MISS"

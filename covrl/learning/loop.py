@@ -270,9 +270,8 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     device = cfg.device
     seeds = seeds_of(cfg.train)
     cfgs = [seed_config(cfg, seed) for seed in seeds] if cfg.train.seeds else [cfg]
-    torch.manual_seed(seeds[0])
-    env = make_train_env(cfg)
-    actors, critics = networks(cfg, env, device)
+    env = make_train_env(cfg)  # draws on its own generator, not torch's
+    actors, critics = networks(cfg, env, device)  # each after torch.manual_seed(its seed)
     actor, critic = stack(actors), stack(critics)  # the seed's own where there is one
     loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
     optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
