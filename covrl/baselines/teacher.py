@@ -14,8 +14,7 @@ truncated horizon trades that guarantee for speed.
 It reads the whole state: every agent's position and raw map (``("agents", "awareness")``,
 which the env outputs by default), which agents work, and the shield's mask; it assumes no
 agent fails later than it already has. The look-ahead runs ``len(bases) * horizon`` steps of
-``B * (4 N + 1)`` envs per decision (the ``5 N`` candidates hold the base's own joint move
-``N`` times; it is continued once), batched over the candidates and the envs, through a second
+``B * 5 N`` envs per decision, batched over the candidates and the envs, through a second
 ``CoverageEnv`` of the same parameters (compiled where the env's ``compile`` rule says so).
 The report shows it as "centralised teacher", an upper reference kept out of the
 best-baseline column (``upper_reference`` in its config).
@@ -86,20 +85,6 @@ def candidates(move: torch.Tensor) -> torch.Tensor:
     m = torch.arange(5, device=move.device).repeat(n)
     out[:, torch.arange(5 * n, device=move.device), agent] = m
     return out
-
-
-def distinct(move: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """``move [B, N]`` -> the distinct candidates ``[B, 4 N + 1, N]`` (``move`` first, then
-    each agent's four other moves in order) and, for each of :func:`candidates`' ``5 N``, its
-    row among them ``[B, 5 N]``: a candidate's score is its distinct row's, gathered back."""
-    b, n = move.shape
-    agent = torch.arange(n, device=move.device).repeat_interleave(5)  # [5N]
-    m = torch.arange(5, device=move.device).repeat(n)
-    own = move[:, agent]  # [B, 5N]: the base's move of each candidate's agent
-    repeat = m == own  # the base's own joint move, N times
-    others = candidates(move)[~repeat].view(b, 4 * n, n)
-    row = torch.where(repeat, 0, 1 + 4 * agent + m - (m > own).long())
-    return torch.cat((move.unsqueeze(1), others), 1), row
 
 
 @baseline("teacher", TeacherConfig)
@@ -184,8 +169,7 @@ class RolloutTeacher(TensorDictModuleBase):
         for k, base in enumerate(self.bases):
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
-            unique, row = distinct(own)
-            total, connected = (x.gather(1, row) for x in self.scores(state, unique, k))
+            total, connected = self.scores(state, moves, k)
             if self.momentum:
                 total = total + self.momentum * (moves == last).sum(-1)
             ok = connected | ~was_connected.unsqueeze(-1)

@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from covrl.baselines import BASELINES
-from covrl.baselines.teacher import VALUE, RolloutTeacher, candidates, distinct, state_of
+from covrl.baselines.teacher import RolloutTeacher, candidates, state_of
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
 from covrl.evaluation.rollout import evaluate
@@ -27,43 +27,6 @@ def test_the_candidates_are_the_move_and_every_single_agent_change_of_it():
             expected[i] = m
             assert torch.equal(c[0, 5 * i + m], expected)
     assert (c[0] == move[0]).all(-1).sum() == 3  # the base's own move, once per agent
-
-
-def test_the_distinct_candidates_are_the_candidates_without_the_repeats():
-    """The base's joint move once and each agent's four other moves: every candidate is its
-    distinct row, and the rows are the candidates without repeats."""
-    move = torch.tensor([[4, 2, 0], [0, 0, 1]])
-    unique, row = distinct(move)
-    assert unique.shape == (2, 13, 3) and row.shape == (2, 15)
-    full = candidates(move)
-    assert torch.equal(unique.gather(1, row.unsqueeze(-1).expand(-1, -1, 3)), full)
-    for b in range(2):
-        assert len({tuple(r) for r in unique[b].tolist()}) == 13  # no repeat left
-        assert torch.equal(unique[b, 0], move[b])
-
-
-def test_it_scores_the_distinct_candidates_as_it_would_score_every_candidate():
-    """Continuing the base's move once, and gathering its score back, gives every candidate
-    the score of continuing that candidate itself: the same values and moves as scoring all
-    5 N (and the base's own move where none is kept)."""
-    env = CoverageEnv(num_envs=3, n_agents=3, seed=6, shield=True, **SMALL)
-    teacher = RolloutTeacher(env, horizon=4, bases=["greedy"], compile=False)
-    td = env.reset()
-    for _ in range(4):
-        out = teacher(td.clone())
-        own = teacher.bases[0](td.clone())["agents", "action"]
-        moves = candidates(own)
-        total, connected = teacher.scores(state_of(td, env.params), moves, 0)
-        legal = td["agents", "action_mask"].unsqueeze(1).expand(*moves.shape, 5).gather(
-            -1, moves.unsqueeze(-1)).squeeze(-1).all(-1)
-        ok = (connected | ~td["connected"][:, :1]) & legal
-        expected = total.masked_fill(~ok, -float("inf")).view(3, 3, 5)
-        assert torch.equal(out[VALUE], expected)
-        best, pick = expected.flatten(1).max(-1)
-        taken = torch.where(torch.isfinite(best).unsqueeze(-1), moves[torch.arange(3), pick],
-                            own)  # no candidate kept: the base's own move
-        assert torch.equal(out["agents", "action"], taken)
-        td = step_mdp(env.step(out))
 
 
 def test_the_planning_state_steps_as_the_env_does():
