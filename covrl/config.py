@@ -21,6 +21,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from covrl.baselines import BASELINES
+from covrl.baselines.teacher import STUDENT
 from covrl.envs.params import CoverageParams
 from covrl.learning.algorithms import ALGOS
 from covrl.learning.collectors import BACKENDS
@@ -259,8 +260,12 @@ def validate(cfg) -> None:
     bases = sorted(set(BASELINES) - {"teacher"})
     _require(t.teacher == "rollout" or t.teacher in bases, "train.teacher", t.teacher,
              f"rollout (the centralised rollout teacher) or one of {bases}")
-    _require(len(t.teacher_bases) >= 1 and set(t.teacher_bases) <= set(bases),
-             "train.teacher_bases", list(t.teacher_bases), f"a non-empty list of {bases}")
+    _require(len(t.teacher_bases) >= 1 and set(t.teacher_bases) <= {*bases, STUDENT},
+             "train.teacher_bases", list(t.teacher_bases),
+             f"a non-empty list of {bases} and {STUDENT!r} (the student as it acts)")
+    _require(STUDENT not in t.teacher_bases or not t.dagger_data, "train.dagger_data",
+             list(t.dagger_data), f"[] with {STUDENT!r} among train.teacher_bases (another "
+             f"run's rounds were labelled by improving on another student)")
     for key in ("critic_coef", "critic_only_iterations", "dagger_iterations"):
         _require(t[key] >= 0, f"train.{key}", t[key], ">= 0")
     _require(t.collectors >= 1 and t.num_envs % t.collectors == 0, "train.collectors",

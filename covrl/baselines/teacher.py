@@ -19,6 +19,12 @@ agent fails later than it already has. The look-ahead runs ``len(bases) * horizo
 The report shows it as "centralised teacher", an upper reference kept out of the
 best-baseline column (``upper_reference`` in its config).
 
+With ``student`` (a policy module that acts on the env's tensordict, e.g. DAgger's student
+as it acts) the base named ``"student"`` is that policy: the teacher then improves on the
+student itself, one single-agent change at a time (approximate policy iteration: its labels
+are what beats the student when the student goes on, not when a hand-written base does). Its
+continuations then output the student's views.
+
 With ``momentum`` m > 0 (it needs the env's ``last_move`` output) a candidate scores m more for
 each agent whose first move repeats its previous one: among near ties the teacher keeps going,
 which a student that sees no look-ahead can follow more easily.
@@ -50,6 +56,7 @@ from covrl.envs.shield import MASK
 ACTION = ("agents", "action")
 LAST_MOVE = ("agents", "last_move")
 VALUE = ("agents", "teacher_value")  # [B, N, 5]: each agent's five moves, the others the base's
+STUDENT = "student"  # the base that is the policy the teacher is given (DAgger's student)
 
 
 @dataclass
@@ -95,7 +102,7 @@ class RolloutTeacher(TensorDictModuleBase):
 
     def __init__(self, env: CoverageEnv, horizon: int = 30,
                  bases=("greedy", "formation_tree"), upper_reference: bool = True,
-                 momentum: float = 0.0, compile="auto"):
+                 momentum: float = 0.0, compile="auto", student=None):
         super().__init__()
         if horizon < 1:
             raise ValueError(f"horizon={horizon!r} is not allowed: horizon must be >= 1")
@@ -103,13 +110,17 @@ class RolloutTeacher(TensorDictModuleBase):
             raise ValueError(f"momentum={momentum!r} is not allowed: momentum must be >= 0, "
                              f"and > 0 only with the env's last_move=True")
         bases = list(bases)
-        unknown = [b for b in bases if b not in BASELINES or b == "teacher"]
+        known = sorted(set(BASELINES) - {"teacher"}) + ([STUDENT] if student is not None else [])
+        unknown = [b for b in bases if b not in known]
         if not bases or unknown:
             raise ValueError(f"bases={bases!r} is not allowed: bases must be a non-empty list "
-                             f"of {sorted(set(BASELINES) - {'teacher'})}")
+                             f"of {known}" + ("" if student is not None else
+                                               f" ({STUDENT!r} only with a student to improve)"))
         self.params, self.device, self.horizon = env.params, env.device, int(horizon)
         self.momentum = float(momentum)
-        self.names, self.bases = bases, [BASELINES[name].build(env) for name in bases]
+        self.names = bases
+        self.bases = [student if name == STUDENT else BASELINES[name].build(env)
+                      for name in bases]
         self.in_keys = [("agents", "position"), ("agents", "awareness"), ("agents", "z"),
                         *([MASK] if self.params.shield else []),
                         *([LAST_MOVE] if self.momentum else [])]
@@ -126,12 +137,14 @@ class RolloutTeacher(TensorDictModuleBase):
         if b not in self._sims:
             p = self.params
             kwargs = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
-            # no student's views: outputs only, which no base reads, and at N = 16 on 60x60
-            # most of a continuation's step
-            kwargs.update(view_radius=0, coarse_size=0)
+            if STUDENT not in self.names:
+                # no student's views: outputs only, which no hand-written base reads, and at
+                # N = 16 on 60x60 most of a continuation's step
+                kwargs.update(view_radius=0, coarse_size=0)
             sim = CoverageEnv(num_envs=b, device=self.device, maps=("z",), compile=self.compile,
                               **kwargs)
             bases = self.bases if not sim.step_compiled else [
+                base if name == STUDENT else  # the student's own module runs it as it acts
                 Compiled(base, torch.compile(base.forward, dynamic=False),
                          f"the teacher's {name} base", lambda td: f"B={td.shape[0]}")
                 for name, base in zip(self.names, self.bases, strict=True)]

@@ -248,14 +248,15 @@ def placement(cfg) -> tuple[dict[int, tuple[Path, int]], list[str]]:
     return placed, problems
 
 
-def make_teacher(env, train_cfg) -> TensorDictModuleBase:
-    """Who labels: the centralised rollout teacher (``train.teacher=rollout``), or a
-    baseline by name, which writes its move and no scores (soft labels fall back to its
-    move): how much the teacher's quality matters, at the cost of a baseline's step."""
+def make_teacher(env, train_cfg, student=None) -> TensorDictModuleBase:
+    """Who labels: the centralised rollout teacher (``train.teacher=rollout``; its base
+    ``student`` is ``student``, the policy as it acts), or a baseline by name, which writes its
+    move and no scores (soft labels fall back to its move): how much the teacher's quality
+    matters, at the cost of a baseline's step."""
     if train_cfg.teacher == "rollout":
         return RolloutTeacher(env, horizon=train_cfg.teacher_horizon,
                               bases=list(train_cfg.teacher_bases),
-                              momentum=train_cfg.teacher_momentum)
+                              momentum=train_cfg.teacher_momentum, student=student)
     return BASELINES[train_cfg.teacher].build(env)
 
 
@@ -270,8 +271,8 @@ def dagger(envs: list, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
     mean seconds per labelled state, for ``results.json``. With several configurations the
     actor ends set to one of them: :func:`covrl.learning.models.gnn.retarget` sets it back."""
     train_cfg = cfg.train
-    teachers = [make_teacher(env, train_cfg) for env in envs]
     policy = RolloutPolicy(actor)  # eager: the teacher's look-ahead is the round's cost
+    teachers = [make_teacher(env, train_cfg, policy) for env in envs]  # base student: policy
     outputs = envs[0].observation_spec.keys(True, True)
     keys = list(dict.fromkeys([*actor.in_keys, *(k for k in KEPT if k in outputs)]))
     optim = torch.optim.Adam(actor.parameters(), lr=train_cfg.lr)

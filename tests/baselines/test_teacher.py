@@ -5,13 +5,15 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
-from torchrl.envs.utils import step_mdp
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from covrl.baselines import BASELINES
 from covrl.baselines.teacher import RolloutTeacher, candidates, state_of
+from covrl.config import compose_config, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
 from covrl.evaluation.rollout import evaluate
+from covrl.learning.policy import RolloutPolicy, make_actor
 
 SMALL = dict(grid_size=[8, 6], sensing_radius=1.5, comm_range=3.0, collision_resolution=False,
              compile=False)
@@ -158,3 +160,49 @@ def test_with_momentum_it_repeats_last_moves_at_least_as_often():
         more += int(gap.sum())
         td = step_mdp(env.step(td.set(("agents", "action"), theirs)))
     assert more > 0
+
+
+def student_and_env(num_envs: int):
+    """A small decentralised student (``model=gnn``, untrained) and an env with its inputs."""
+    cfg = compose_config("config", ["recipe=student_soft_v1", "env.n_agents=3",
+                                    "env.grid_size=[8,6]", "env.sensing_radius=1.5",
+                                    "env.comm_range=3.0", "env.view_radius=2",
+                                    "env.coarse_size=3", "env.max_steps=30",
+                                    "env.collision_resolution=false", "env.compile=false",
+                                    "model.hidden=16", "model.num_cells=[16]"])
+    env = CoverageEnv(num_envs=num_envs, seed=5, maps=("z", "awareness"), **env_kwargs(cfg.env))
+    torch.manual_seed(0)
+    return cfg, env, RolloutPolicy(make_actor(env, cfg.model, "cpu"))
+
+
+def test_on_the_student_as_its_base_it_keeps_more_awareness_than_the_student():
+    """Base ``student``: the continuations run the student itself (on its own views), and
+    the teacher improves on it: over 4 episodes of 30 steps it keeps more awareness than the
+    student alone (an untrained one: measured 0.8327 against 0.5830)."""
+    cfg, env, student = student_and_env(4)
+    teacher = RolloutTeacher(env, horizon=10, bases=["student"], student=student,
+                             compile=False)
+    assert "local_view" in teacher.simulator(4 * 15)[0].observation_spec["agents"].keys()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        scores = []
+        for policy in (student, teacher):
+            td, total = env.reset(), 0.0
+            for _ in range(30):
+                td = env.step(policy(td.clone()) if policy is student else
+                              td.set(("agents", "action"), policy(td.clone())[
+                                  "agents", "action"]))
+                total += float(td["next", "agents", "mean_z"][..., 0].max(-1).values.mean())
+                td = step_mdp(td)
+            scores.append(total / 30)
+    assert scores[1] > scores[0] + 0.1
+
+
+def test_the_student_base_needs_a_student_and_no_other_runs_rounds(tmp_path):
+    _, env, _ = student_and_env(1)
+    with pytest.raises(ValueError, match="only with a student"):
+        RolloutTeacher(env, bases=["student"])
+    (tmp_path / "round_0.pt").touch()
+    cfg = compose_config("config", ["recipe=student_soft_v1", "train.teacher_bases=[student]",
+                                    f"train.dagger_data=[{tmp_path}]"])
+    with pytest.raises(ValueError, match="train.dagger_data"):
+        validate(cfg)

@@ -161,6 +161,23 @@ def test_one_dagger_run_labels_in_each_of_its_configurations(tmp_path, tiny_cfg)
             validate(tiny_cfg(*student_cfg, *bad))
 
 
+def test_a_run_can_label_by_improving_on_its_own_student(tmp_path, tiny_cfg):
+    """``train.teacher_bases=[student]``: DAgger's teacher continues the student itself, and
+    its label is the best scored single-agent change of the student's joint move in every
+    labelled state where it kept one."""
+    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=2", "train.dagger_beta=0.0",
+                   "train.teacher_horizon=3", "train.teacher_bases=[student]",
+                   "train.dagger_temperature=0.05", "train.episodes=0")
+    train(cfg, tmp_path)
+    saved = torch.load(tmp_path / "dagger" / "round_1.pt", weights_only=True)["data"]
+    value, label = saved["agents"]["teacher_value"], saved["agents"]["label"]
+    best = value.flatten(-2).max(-1).values
+    taken = value.gather(-1, label.unsqueeze(-1))[..., 0].max(-1).values
+    kept = torch.isfinite(best)
+    assert kept.any() and torch.equal(taken[kept], best[kept])
+
+
 def test_specialists_rounds_fill_a_run_over_their_configurations(tmp_path, tiny_cfg,
                                                                  monkeypatch):
     """Each saved round goes to the round labelled as it was, whatever the folders' order: two

@@ -36,5 +36,5 @@ configs: []               # DAgger over several tasks: env overrides, e.g. [{n_a
 dagger_data: []           # runs' dagger/ folders: their saved rounds, in order, are taken in place of labelling new ones
 teacher: rollout          # who labels: rollout (the centralised rollout teacher, below) or a baseline's name (an ablation of the teacher's quality)
 teacher_horizon: 30       # the teacher's look-ahead, steps (baseline=teacher's horizon)
-teacher_bases: [greedy, formation_tree]  # the controllers it improves on (baseline=teacher's bases)
+teacher_bases: [greedy, formation_tree]  # the controllers it improves on (baseline=teacher's bases); student: the student itself, as it acts
 teacher_momentum: 0.0     # the teacher's score bonus per agent repeating its last move (baseline=teacher's momentum; needs env.last_move=true)
