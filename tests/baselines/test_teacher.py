@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from covrl.baselines import BASELINES
-from covrl.baselines.teacher import RolloutTeacher, candidates, state_of
+from covrl.baselines.teacher import VALUE, RolloutTeacher, candidates, state_of
 from covrl.config import compose_config, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
@@ -176,13 +176,22 @@ def student_and_env(num_envs: int):
 
 
 def test_on_the_student_as_its_base_it_keeps_more_awareness_than_the_student():
-    """Base ``student``: the continuations run the student itself (on its own views), and
-    the teacher improves on it: over 4 episodes of 30 steps it keeps more awareness than the
+    """Base ``student``: the continuations run the student itself (on its own views: its
+    own joint move scores alike for every agent, and otherwise than on greedy), and the
+    teacher improves on it: over 4 episodes of 30 steps it keeps more awareness than the
     student alone (an untrained one: measured 0.8327 against 0.5830)."""
     cfg, env, student = student_and_env(4)
     teacher = RolloutTeacher(env, horizon=10, bases=["student"], student=student,
                              compile=False)
     assert "local_view" in teacher.simulator(4 * 15)[0].observation_spec["agents"].keys()
+    td = env.reset()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        own = student(td.clone())["agents", "action"]
+        value = teacher(td.clone())[VALUE]
+        on_greedy = RolloutTeacher(env, horizon=10, bases=["greedy"], compile=False)(
+            td.clone())[VALUE]
+    at_own = value.gather(-1, own.unsqueeze(-1))[..., 0]  # the student's own joint move
+    assert (at_own == at_own[:, :1]).all() and not torch.equal(value, on_greedy)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         scores = []
         for policy in (student, teacher):
