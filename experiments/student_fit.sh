@@ -41,11 +41,13 @@ for s in 0 1; do
     --label-every 2 --improve-student --horizon 15 --name improve_seed$s &
 done
 wait
-# the specialists + 400 PPO episodes at lr 1e-4, with selection; then their sampled moves
+# the specialists + 400 PPO episodes with selection, then their sampled moves. They learnt at
+# the paper's lr 1e-3: they were run with train.lr=0.0001, which the resumed checkpoint's
+# optimiser overrode until note 73 fixed it, so the option is left out here to rerun them
 for s in 0 1; do
   [ -f "$out/ppo_seed$s/results.json" ] || "$bin/covrl-train" recipe=student_soft_v1 \
     env.n_agents=4 env.sensing_radius=5 env.comm_range=5 train.seed=$s \
-    train.resume="$out/spec_seed$s/checkpoints/last.pt" train.episodes=400 train.lr=0.0001 \
+    train.resume="$out/spec_seed$s/checkpoints/last.pt" train.episodes=400 \
     train.entropy_coef=0.001 train.critic_only_iterations=2 train.select_every=5 \
     eval.seed=2000 eval.episodes=50 eval.gif=false threads=1 logger=csv \
     hydra.run.dir="$out/ppo_seed$s" &

@@ -61,6 +61,15 @@ def load_checkpoint(path) -> dict:
     return saved
 
 
+def load_optimizer(optim: torch.optim.Optimizer, state: dict, lr: float) -> None:
+    """``optim`` with a saved state (Adam's moments and step counts), at the config's learning
+    rate ``lr``, not the saved run's: a checkpoint resumed with another ``train.lr`` (a
+    fine-tune) learns at the rate it was asked for."""
+    optim.load_state_dict(state)
+    for group in optim.param_groups:
+        group["lr"] = lr
+
+
 def selected_actor(checkpoint: dict) -> dict:
     """The actor weights a saved training run stands for: those its checkpoint selection
     picked (:mod:`covrl.learning.selection`) where it selects, else the last iteration's."""
@@ -106,7 +115,7 @@ class TrainingCheckpoint:
             return 0, 0
         saved = load_checkpoint(resume)
         self.loss_module.load_state_dict(saved["loss_module"])
-        self.optim.load_state_dict(saved["optimizer"])
+        load_optimizer(self.optim, saved["optimizer"], self.cfg.train.lr)
         restore_rng_states(saved["rng"])
         self.env.set_rng_state(saved["env_rng"])
         states = saved.get("selection")

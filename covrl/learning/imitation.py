@@ -51,6 +51,7 @@ from tqdm import tqdm
 from covrl.baselines import BASELINES
 from covrl.baselines.teacher import VALUE, RolloutTeacher
 from covrl.envs.shield import MASK
+from covrl.learning.checkpoint import load_optimizer
 from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import ACTION, ALIVE, BAR, RolloutPolicy
 from covrl.learning.symmetry import random_symmetry, transform
@@ -292,7 +293,7 @@ def dagger(envs: list, actor, cfg, logger, folder: Path) -> tuple[int, dict]:
     if fitted.exists():  # a stopped run: its actor after its last fitted round
         saved = torch.load(fitted, weights_only=True)
         actor.load_state_dict(saved["actor"])
-        optim.load_state_dict(saved["optim"])
+        load_optimizer(optim, saved["optim"], train_cfg.lr)
         start = saved["rounds"]
     total = sum(train_cfg.dagger_iterations * e.batch_size[0] * e.params.max_steps for e in envs)
     groups = [(env, []) for env in envs]  # each configuration's labelled states

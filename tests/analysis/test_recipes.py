@@ -12,7 +12,8 @@ def test_every_frozen_recipe_is_composed_in_the_order_each_builds_on_the_last():
     assert names == ["paper", "shield_shared_v1", "formation_residual_v1",
                      "local_residual_wide_v1", "local_residual_v1", "student_dagger_v1",
                      "tree_residual_ippo_v1", "tree_residual_mappo_v1",
-                     "student_soft_v1", "student_universal_v1"]  # covrl.yaml: an alias
+                     "student_soft_v1", "student_universal_v1",
+                     "student_ppo_v1"]  # covrl.yaml: an alias
     assert recipes.algorithms() == ("ippo", "mappo")
 
 
@@ -44,6 +45,12 @@ def test_a_model_override_makes_the_recipes_model_section_that_model():
     assert universal.sections["train"]["dagger_temperature"] == 0.05
     assert len(universal.sections["train"]["configs"]) == 4
     assert not soft.sections["train"]["configs"]
+    tuned = by_name()["student_ppo_v1"]  # the soft student, then PPO on the awareness reward
+    assert tuned.sections["model"] == soft.sections["model"]
+    assert tuned.sections["train"]["dagger_temperature"] == 0.05
+    assert (tuned.sections["train"]["episodes"], tuned.sections["env"]["reward"]) == (
+        400, "awareness")
+    assert tuned.sections["train"]["lr"] == soft.sections["train"]["lr"]  # DAgger's and PPO's
 
 
 def test_algo_pins_and_families():

@@ -354,6 +354,18 @@ def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):
     assert resumed["frames"] == 144 and resumed["iterations"] == 3
 
 
+def test_a_resumed_run_learns_at_its_own_train_lr_not_the_saved_runs(tmp_path, tiny_cfg):
+    first = tmp_path / "a" / "checkpoints" / "last.pt"
+    train(tiny_cfg("train.episodes=4"), tmp_path / "a")
+    assert load_checkpoint(first)["optimizer"]["param_groups"][0]["lr"] == 1e-3
+    train(tiny_cfg("train.episodes=8", "train.lr=0.0001", f"train.resume={first}"),
+          tmp_path / "b")
+    saved = load_checkpoint(tmp_path / "b" / "checkpoints" / "last.pt")
+    assert [g["lr"] for g in saved["optimizer"]["param_groups"]] == [1e-4]
+    steps = saved["optimizer"]["state"][0]["step"]  # Adam's moments carried on, not reset
+    assert steps > load_checkpoint(first)["optimizer"]["state"][0]["step"]
+
+
 def test_sigkill_then_resume_loses_at_most_checkpoint_every(tmp_path, tiny_cfg, tiny_overrides):
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "covrl.cli.train", *tiny_overrides(), "train.episodes=400",
