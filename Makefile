@@ -36,7 +36,7 @@ table1: $(STAMP)
 	bash experiments/table1.sh
 
 # The policy shipped in the package, trained again from nothing and written to
-# covrl/data/pretrained.pt (experiments/pretrained.sh; about 30 minutes on 2 cores).
+# covrl/data/pretrained.pt (experiments/pretrained.sh; about 30 minutes on 2 cores; student_ppo_v1).
 pretrained: $(STAMP)
 	bash experiments/pretrained.sh
 

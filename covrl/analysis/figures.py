@@ -32,8 +32,11 @@ STEP_SECONDS = 0.1  # section IV: each step lasts 0.1 s
 AWARENESS_CMAP = "Blues"  # as covrl.envs.render, not imported from there: it loads torchrl
 _TAB20 = colormaps["tab20"].colors
 BASELINE_COLOUR = _TAB20[14]  # tab:gray, kept for the baselines
-# the strong colours of tab20, then their light pairs, without the baselines' grey
-PALETTE = tuple(c for c in (*_TAB20[0::2], *_TAB20[1::2]) if c not in _TAB20[14:16])
+_TAB20B = colormaps["tab20b"].colors  # five hues, four shades each
+# the strong colours of tab20, then their light pairs, without the baselines' grey, then the
+# darkest and the middle shade of tab20b's hues: one colour for each frozen (recipe, algorithm)
+PALETTE = tuple(c for c in (*_TAB20[0::2], *_TAB20[1::2]) if c not in _TAB20[14:16]) + (
+    *_TAB20B[0::4], *_TAB20B[2::4])
 
 
 def colours(methods: Iterable[Method | str]) -> dict:

@@ -4,7 +4,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from covrl.analysis import figures
+from covrl.analysis import figures, recipes
 from covrl.analysis.methods import method_of
 from covrl.analysis.report import write_report
 
@@ -71,6 +71,13 @@ def test_thin_gif_keeps_every_kth_frame_for_longer(tmp_path):
     assert len(kept) == 2
     assert abs(int(kept[1][0, 0, 0]) - 120) <= 8  # frame 3 of the source
     assert iio.immeta(dst)["duration"] == 300
+
+
+def test_every_frozen_recipe_and_algorithm_has_a_colour_of_its_own():
+    pairs = [(r.name, a) for r in recipes.frozen_recipes() for a in recipes.algorithms()
+             if r.algo in (None, a)]
+    assert len(set(figures.PALETTE)) == len(figures.PALETTE) >= len(pairs)
+    assert figures.BASELINE_COLOUR not in figures.PALETTE
 
 
 def test_a_frozen_method_has_one_colour_whatever_else_is_drawn(recipe_config):
