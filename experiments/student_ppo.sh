@@ -54,3 +54,9 @@ for run in aware_seed0 aware_seed1; do
     checkpoint="$out/$run/checkpoints/last.pt" eval.sample=true "${validation[@]}" \
     eval.gif=false output="$out/$run/sampled" threads=1
 done
+# the shipped policy (make pretrained: scratch_seed1) on other team sizes, the paper's protocol
+for m in 2 6 8; do
+  [ -f "$out/transfer/pretrained_M$m/evaluation.json" ] || "$bin/covrl-evaluate" \
+    checkpoint=pretrained env.n_agents=$m eval.gif=false output="$out/transfer/pretrained_M$m" \
+    threads=1
+done
