@@ -23,7 +23,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from covrl.baselines import BASELINES
 from covrl.baselines.teacher import STUDENT
 from covrl.envs.params import CoverageParams
-from covrl.learning.algorithms import ALGOS
+from covrl.learning.algorithms import ALGOS, critic_reads_state
 from covrl.learning.collectors import BACKENDS
 from covrl.learning.imitation import placement
 from covrl.learning.models import MODELS, ModelConfig
@@ -248,11 +248,14 @@ def validate(cfg) -> None:
     _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
                  for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
-    _require(not t.configs or (cfg.model.name == "gnn" and t.dagger_iterations >= 1
-                               and t.episodes == 0),
-             "train.configs", OmegaConf.to_container(t.configs), "[] unless model=gnn (weights "
-             "that fit every N and grid) learns them by DAgger alone (train.dagger_iterations "
-             ">= 1, train.episodes=0)")
+    _require(not t.configs or cfg.model.name == "gnn", "train.configs",
+             OmegaConf.to_container(t.configs), "[] unless model=gnn (weights that fit every "
+             "N and grid)")
+    _require(not t.configs or not t.episodes or (
+        t.collectors == 1 and not critic_reads_state(cfg.model, cfg.algo)), "train.configs",
+        OmegaConf.to_container(t.configs), f"[] for PPO (train.episodes={t.episodes}) with "
+        f"train.collectors={t.collectors} or model.critic_state=true (PPO over several "
+        f"configurations collects in this process, and its critic reads what every N has)")
     _, problems = placement(cfg)
     _require(not problems, "train.dagger_data", list(t.dagger_data), f"runs' rounds that "
              f"this run's teacher labelled, driven as this run would, in one of its envs: "

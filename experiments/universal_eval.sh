@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Policies and the baselines on the universal policy's tasks (issue 39's targets):
 #   experiments/universal_eval.sh <out dir> <label>=<run dir> ...
-# rows:  the four configurations recipe=student_universal_v1 learns, and three Table I rows
-#        it does not (N6 sigma7 R5, N4 sigma5 R15, N6 sigma5 R15); 50 episodes
-# maps:  warehouse (learnt), rooms and pillars (never learnt), at N4 sigma5 R15; 50 episodes
+# rows:  the twelve Table I rows (recipe=student_universal_v1 learns three of them,
+#        student_universal_ppo_v1 six); 50 episodes
+# maps:  warehouse (learnt by both), rooms (by student_universal_ppo_v1) and pillars (by
+#        neither), at N4 sigma5 R15; 50 episodes
 # failures: 1 and 2 of the agents failing at step 250, at N6 sigma7 R5; 50 episodes
 # teams: M = 2, 4, 8, 12, 16 agents on 30x30 and 4, 8, 16 on 60x60, at sigma5 R5; 20 episodes
 # on the validation start states (eval seed 2000); SEED=9000 EPISODES=100 gives the test
@@ -18,13 +19,10 @@ out=$1
 shift
 bin=${BIN:-.venv/bin}
 seed=${SEED:-2000}
-declare -A tasks=(
-  [N2s7R15]="env.n_agents=2 env.sensing_radius=7 env.comm_range=15"
-  [N4s5R5]="env.n_agents=4 env.sensing_radius=5 env.comm_range=5"
-  [N4s7R5]="env.n_agents=4 env.sensing_radius=7 env.comm_range=5"
-  [N6s7R5]="env.n_agents=6 env.sensing_radius=7 env.comm_range=5"
-  [N4s5R15]="env.n_agents=4 env.sensing_radius=5 env.comm_range=15"
-  [N6s5R15]="env.n_agents=6 env.sensing_radius=5 env.comm_range=15")
+declare -A tasks=()
+for n in 2 4 6; do for sigma in 5 7; do for r in 5 15; do
+  tasks[N${n}s${sigma}R${r}]="env.n_agents=$n env.sensing_radius=$sigma env.comm_range=$r"
+done; done; done
 for map in warehouse rooms pillars; do
   tasks[${map}_N4s5R15]="env.n_agents=4 env.sensing_radius=5 env.comm_range=15 env.obstacles=$map"
 done

@@ -9,7 +9,10 @@
 - ``fig4_reward.png``, ``fig5_awareness_maps.png``, ``fig6_awareness_over_time.png``,
   ``rollout_strip.png`` and, with ``gifs``, ``gifs/`` (:mod:`covrl.analysis.figures`).
 
-A figure whose inputs are missing is skipped with a printed note. A trained run that matches
+With ``evaluations`` the trained policies' scores are their ``covrl-evaluate`` results
+(:func:`covrl.analysis.runs.find_evaluated`), e.g. on the test start states, and each table
+opens with the protocol they were scored on. A figure whose inputs are missing is skipped
+with a printed note. A trained run that matches
 no frozen recipe is labelled ``custom`` and counted on stderr, once
 (:func:`covrl.analysis.methods.unmatched_note`).
 """
@@ -23,11 +26,13 @@ from pathlib import Path
 from covrl.analysis import aggregate, figures
 from covrl.analysis.methods import unmatched_note
 from covrl.analysis.runs import (
+    find_evaluated,
     find_failures,
     find_runs,
     find_transfers,
     group_runs,
     load_paper_table,
+    protocol_of,
 )
 from covrl.analysis.scenarios import robustness_markdown, transfer_markdown
 from covrl.analysis.table1 import FULL, table1_full_markdown, table1_markdown
@@ -41,14 +46,19 @@ def write_text(path: Path, text: str) -> Path:
 
 
 def write_report(dirs: Iterable[Path], out: Path, log=print, warn=None, gifs: bool = False,
-                 gif_every: int = 1) -> list[Path]:
+                 gif_every: int = 1, evaluations: bool = False) -> list[Path]:
     """Every output of the report into ``out`` (GIFs only with ``gifs``); returns the paths
     written. ``log`` gets the notes, ``warn`` (default: stderr) the unmatched runs' count."""
     dirs = list(dirs)
     warn = warn or (lambda text: print(text, file=sys.stderr))
-    runs = find_runs(dirs)
+    runs = find_evaluated(dirs) if evaluations else find_runs(dirs)
     if not runs:
         raise SystemExit("covrl-report: no results.json under " + ", ".join(map(str, dirs)))
+    opening = ""
+    if evaluations:
+        seed, episodes, _ = protocol_of(runs[0].result)
+        opening = (f"Every policy scored by `covrl-evaluate` (its `evaluation.json`), on the "
+                   f"{episodes} start states of eval seed {seed}, as the baselines.\n\n")
     failing, transfers = find_failures(dirs), find_transfers(dirs)
     note = unmatched_note(r.result for r in [*runs, *failing, *transfers])
     if note:
@@ -56,14 +66,14 @@ def write_report(dirs: Iterable[Path], out: Path, log=print, warn=None, gifs: bo
     groups = group_runs(runs)
     paper = load_paper_table()
     out.mkdir(parents=True, exist_ok=True)
-    written = [write_text(out / "table1.md", table1_markdown(groups, paper)),
-               write_text(out / FULL, table1_full_markdown(groups, paper))]
+    written = [write_text(out / "table1.md", opening + table1_markdown(groups, paper)),
+               write_text(out / FULL, opening + table1_full_markdown(groups, paper))]
     if transfers:
         written.append(write_text(out / "transfer.md", transfer_markdown(transfers, groups)))
     if len(aggregate.tasks_of(groups)) >= 2:
         found = aggregate.estimates(groups)
-        written.append(write_text(out / "aggregate.md",
-                                  aggregate.aggregate_markdown(groups, paper, found)))
+        written.append(write_text(out / "aggregate.md", opening
+                                  + aggregate.aggregate_markdown(groups, paper, found)))
         fig = figures.aggregate_figure(found)
         if fig is not None:
             figures.save_figure(fig, out / "aggregate.png")

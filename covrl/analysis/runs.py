@@ -93,6 +93,29 @@ def find_runs(dirs: Iterable[Path]) -> list[Run]:
     return read_runs(dirs, "results.json", keep=lambda result: failures_of(result) == 0)
 
 
+def protocol_of(result: dict) -> tuple:
+    """The start states and moves a result was scored with: ``(eval seed, episodes, sampled
+    moves)``."""
+    eval_cfg = result.get("eval") or result["config"]["eval"]
+    return int(eval_cfg["seed"]), int(eval_cfg["episodes"]), bool(eval_cfg["sample"])
+
+
+def find_evaluated(dirs: Iterable[Path]) -> list[Run]:
+    """The trained policies scored by ``covrl-evaluate`` (``evaluation.json`` on the env they
+    were trained on, no agent failing: e.g. on the test start states, ``eval=test``) in place
+    of their trainings' ``results.json``, and the baselines' ``results.json``; all of them
+    scored on one protocol (:func:`protocol_of`), else a ``SystemExit`` that lists them."""
+    policies = read_runs(dirs, "evaluation.json", keep=lambda result: failures_of(result) == 0
+                         and not result.get("env_overrides"))
+    runs = [*policies, *(run for run in find_runs(dirs) if not run.method.trained)]
+    protocols = {protocol_of(run.result) for run in runs}
+    if len(protocols) > 1:
+        raise SystemExit("covrl-report --evaluations: the runs were scored on different start "
+                         "states, (eval seed, episodes, sampled moves): "
+                         + ", ".join(map(str, sorted(protocols))))
+    return runs
+
+
 def find_failures(dirs: Iterable[Path]) -> list[Run]:
     """Results (``results.json`` of baselines, ``evaluation.json`` of saved policies) of
     evaluations in which agents fail, at the number of agents they were trained with."""

@@ -24,10 +24,15 @@ def main(argv: Sequence[str] | None = None) -> None:
                              "(large: docs/results/gifs/ is ignored by git)")
     parser.add_argument("--gif-every", type=int, default=1, metavar="K",
                         help="with --gifs, keep every K-th frame (default: 1, all)")
+    parser.add_argument("--evaluations", action="store_true",
+                        help="score each trained policy by its covrl-evaluate result "
+                             "(evaluation.json, e.g. eval=test's) instead of its training's "
+                             "results.json; every run must be scored on the same start states")
     args = parser.parse_args(argv)
     if args.gif_every < 1:
         parser.error(f"--gif-every={args.gif_every} is not allowed: it must be >= 1")
-    write_report(args.dirs, args.out, gifs=args.gifs, gif_every=args.gif_every)
+    write_report(args.dirs, args.out, gifs=args.gifs, gif_every=args.gif_every,
+                 evaluations=args.evaluations)
 
 
 if __name__ == "__main__":

@@ -96,12 +96,15 @@ class TrainingCheckpoint:
     the actor for evaluation). Seeds side by side (``train.seeds``, :mod:`covrl.learning.seeds`)
     save their stacked modules, one selection state a seed and the state of each seed's
     minibatch generator; such a checkpoint resumes that training, and each seed's run dir
-    gets a checkpoint of its own policy at the end (:func:`save_policy`)."""
+    gets a checkpoint of its own policy at the end (:func:`save_policy`). PPO over several
+    configurations (``train.configs``) has an env and a loss module of each (``envs``,
+    ``losses``): the first's are saved as a single configuration's, the others' under
+    ``"configurations"``."""
 
-    def __init__(self, path: Path, cfg, env, actor, loss_module, optim, selections: list,
-                 generators: list):
+    def __init__(self, path: Path, cfg, envs: list, actor, losses: list, optim,
+                 selections: list, generators: list):
         self.path, self.cfg = Path(path), cfg
-        self.env, self.actor, self.loss_module, self.optim = env, actor, loss_module, optim
+        self.envs, self.actor, self.losses, self.optim = envs, actor, losses, optim
         self.selections, self.generators = selections, generators
         self.imitation: dict = {}  # DAgger's numbers for results.json, kept for a resumed run
 
@@ -114,10 +117,13 @@ class TrainingCheckpoint:
         if not resume:
             return 0, 0
         saved = load_checkpoint(resume)
-        self.loss_module.load_state_dict(saved["loss_module"])
+        own = [{"loss_module": saved["loss_module"], "env_rng": saved["env_rng"]}]
+        for env, loss, state in zip(self.envs, self.losses,
+                                    own + saved.get("configurations", []), strict=True):
+            loss.load_state_dict(state["loss_module"])
+            env.set_rng_state(state["env_rng"])
         load_optimizer(self.optim, saved["optimizer"], self.cfg.train.lr)
         restore_rng_states(saved["rng"])
-        self.env.set_rng_state(saved["env_rng"])
         states = saved.get("selection")
         for selection, state in zip(self.selections, states if isinstance(states, list)
                                     else [states], strict=True):
@@ -132,14 +138,16 @@ class TrainingCheckpoint:
     def save(self, iteration: int, frames: int) -> None:
         states = [selection.state_dict() for selection in self.selections]
         stacked = len(self.selections) > 1
-        save_checkpoint(self.path, actor=self.actor.state_dict(),
-                        loss_module=self.loss_module.state_dict(),
+        tasks = [{"loss_module": loss.state_dict(), "env_rng": env.rng_state()}
+                 for env, loss in zip(self.envs, self.losses, strict=True)]
+        save_checkpoint(self.path, actor=self.actor.state_dict(), **tasks[0],
                         optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
-                        rng=rng_states(), env_rng=self.env.rng_state(),
-                        selection=states if stacked else states[0], imitation=self.imitation,
+                        rng=rng_states(), selection=states if stacked else states[0],
+                        imitation=self.imitation,
                         config=OmegaConf.to_container(self.cfg, resolve=True),
                         **({"generators": [g.get_state() for g in self.generators]}
-                           if stacked else {}))
+                           if stacked else {}),
+                        **({"configurations": tasks[1:]} if len(tasks) > 1 else {}))
 
 
 def save_policy(path: Path, cfg, actor, selection, iteration: int, frames: int,

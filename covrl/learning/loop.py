@@ -209,9 +209,26 @@ def dagger_episodes(train_cfg) -> int:
 
 
 def task_configs(cfg) -> list:
-    """The configs DAgger labels in: ``cfg`` with each of ``train.configs``'s env overrides,
-    or ``cfg`` alone."""
+    """The configs DAgger labels in and PPO collects in: ``cfg`` with each of
+    ``train.configs``'s env overrides, or ``cfg`` alone."""
     return [OmegaConf.merge(cfg, {"env": c}) for c in cfg.train.configs] or [cfg]
+
+
+def ppo_envs(cfg, env) -> list:
+    """The envs PPO collects in: ``env`` (the run's own), or with ``train.configs`` one of each
+    configuration; iteration ``i`` collects one episode in each env of configuration
+    ``i mod K``. A run without PPO episodes collects nowhere: ``[env]``."""
+    if not (cfg.train.configs and cfg.train.episodes):
+        return [env]
+    return [make_train_env(c) for c in task_configs(cfg)]
+
+
+def retarget_all(modules, env, configurations: int) -> None:
+    """Set the constants of ``modules`` (actor, critic) to ``env``'s when PPO trains on more
+    than one configuration (:func:`covrl.learning.models.gnn.retarget`); one keeps its own."""
+    if configurations > 1:
+        for module in modules:
+            retarget(module, env)
 
 
 def iterations(train_cfg) -> int:
@@ -273,21 +290,26 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     env = make_train_env(cfg)  # draws on its own generator, not torch's
     actors, critics = networks(cfg, env, device)  # each after torch.manual_seed(its seed)
     actor, critic = stack(actors), stack(critics)  # the seed's own where there is one
-    loss_module = make_loss(actor, critic, env, cfg.algo, cfg.train, device)
-    optim = make_optimizer(loss_module.parameters(), cfg.train.lr)
+    envs = ppo_envs(cfg, env)
+    losses = []  # one a configuration: its constants and value normaliser, the same weights
+    for task_env in envs:
+        retarget_all((actor, critic), task_env, len(envs))
+        losses.append(make_loss(actor, critic, task_env, cfg.algo, cfg.train, device))
+    optim = make_optimizer(losses[0].parameters(), cfg.train.lr)
     generators = ([torch.Generator(device).manual_seed(seed) for seed in seeds]
                   if len(seeds) > 1 else [None])  # of the minibatches; None: torch's default
     selections = [Selection(c, a, device, iterations(cfg.train), compile=env.step_compiled)
                   for c, a in zip(cfgs, actors, strict=True)]
     # seeds side by side: their list names it, so other lists in the same dir start their own
     name = "last.pt" if len(seeds) == 1 else f"seeds_{'_'.join(map(str, seeds))}.pt"
-    checkpoint = TrainingCheckpoint(home / "checkpoints" / name, cfg, env,
-                                    actor, loss_module, optim, selections, generators)
+    checkpoint = TrainingCheckpoint(home / "checkpoints" / name, cfg, envs,
+                                    actor, losses, optim, selections, generators)
     iteration, frames = checkpoint.restore(cfg.train.resume)
     loggers = [make_logger(c, d) for c, d in zip(cfgs, run_dirs, strict=True)]
     if cfg.train.dagger_iterations and frames == 0:  # a resumed run has done its DAgger
-        envs = [make_train_env(c, maps=("z", "awareness")) for c in task_configs(cfg)]
-        frames, checkpoint.imitation = dagger(envs, actor, cfg, loggers[0], home / "dagger")
+        labelling = [make_train_env(c, maps=("z", "awareness")) for c in task_configs(cfg)]
+        frames, checkpoint.imitation = dagger(labelling, actor, cfg, loggers[0],
+                                              home / "dagger")
         retarget(actor, env)  # its constants: the run's own env's
         checkpoint.save(iteration, frames)
 
@@ -295,31 +317,39 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
     remaining = max(total_frames - frames, frames_per_batch)
     if cfg.train.collectors == 1:  # the actor for rollouts, compiled with the step
-        policy = RolloutPolicy(actor, compile=env.step_compiled)
-        collector = make_collector(env, policy, frames_per_batch * len(seeds),
-                                   remaining * len(seeds), device)
+        collectors = []
+        for task_env in envs:  # a collector runs its policy once when it is made
+            retarget_all((actor,), task_env, len(envs))
+            collectors.append(make_collector(
+                task_env, RolloutPolicy(actor, compile=task_env.step_compiled),
+                frames_per_batch * len(seeds), remaining * len(seeds), device))
     else:
-        collector = Workers(cfg, RolloutPolicy(actor), remaining, iteration)
+        collectors = [Workers(cfg, RolloutPolicy(actor), remaining, iteration)]
+    batches = [iter(collector) for collector in collectors]
     bar = tqdm(total=total_frames * len(seeds), initial=frames * len(seeds), unit="frame",
                desc=cfg.algo.name if len(seeds) == 1 else f"{cfg.algo.name}, seeds {seeds}")
     first = iteration  # of this process: a resumed run starts later
     tick = time.perf_counter()
     with StopRequest() as stop:
         try:
-            for data in collector if frames < total_frames else ():
+            while frames < total_frames:
+                task = iteration % len(envs)  # this iteration's configuration
+                retarget_all((actor, critic), envs[task], len(envs))
+                data = next(batches[task])
                 collected = time.perf_counter()
                 # a residual actor starts as its prior, an imitated one as its teacher's
                 # student: the critic learns its values first
                 starts_trained = cfg.model.prior is not None or cfg.train.dagger_iterations
                 actor_learns = not starts_trained or \
                     iteration >= cfg.train.critic_only_iterations
-                losses = ppo_update(loss_module, optim, data, cfg.train, actor_learns,
-                                    generators)
-                collector.update_policy_weights_()
+                terms = ppo_update(losses[task], optim, data, cfg.train, actor_learns,
+                                   generators)
+                for collector in collectors:
+                    collector.update_policy_weights_()
                 iteration, frames = iteration + 1, frames + data.numel() // len(seeds)
                 if iteration == first + 1:  # what exists after the first, which compiled,
                     gc.freeze()  # lives to the end: full collections need not walk it
-                log_iteration(loggers, bar, data, losses, frames,
+                log_iteration(loggers, bar, data, terms, frames,
                               (collected - tick, time.perf_counter() - collected))
                 if selections[0].due(iteration):
                     unstack(actor, actors)  # each seed's actor, as its selection scores it
@@ -339,7 +369,8 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
             raise WorkerLost(f"{lost}; the run stopped after iteration {iteration}, its "
                              f"checkpoint resumes it: train.resume={checkpoint.path}") from lost
         finally:
-            collector.shutdown()
+            for collector in collectors:
+                collector.shutdown()
             gc.unfreeze()  # collectable again: a multirun trains its next run in this process
     checkpoint.save(iteration, frames)
     bar.close()
@@ -359,6 +390,7 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
             results.append(None)
             continue
         selection.apply()  # the selected actor, where the run selects one
+        retarget(own, env)  # the run's own constants (PPO's last iteration may be another's)
         if len(seeds) > 1:
             save_policy(run_dir / "checkpoints" / "last.pt", c, own, selection, iteration,
                         frames, checkpoint.path)

@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 
 from covrl.envs import params
 from covrl.evaluation.rollout import make_eval_env, rollout_statistics, summarise
+from covrl.learning.models.gnn import retarget
 from covrl.learning.policy import RolloutPolicy
 
 
@@ -46,6 +47,7 @@ class Selection:
     def __call__(self, iteration: int) -> float:
         """Score the actor as it is after ``iteration`` iterations; keep it if it is the best."""
         self.env.set_seed(self.seed)  # the same start states for every score
+        retarget(self.actor, self.env)  # PPO over several configurations leaves another's
         training = self.actor.training
         stats = rollout_statistics(self.env, self.policy.eval())
         self.actor.train(training)

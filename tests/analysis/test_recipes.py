@@ -13,7 +13,7 @@ def test_every_frozen_recipe_is_composed_in_the_order_each_builds_on_the_last():
                      "local_residual_wide_v1", "local_residual_v1", "student_dagger_v1",
                      "tree_residual_ippo_v1", "tree_residual_mappo_v1",
                      "student_soft_v1", "student_universal_v1",
-                     "student_ppo_v1"]  # covrl.yaml: an alias
+                     "student_ppo_v1", "student_universal_ppo_v1"]  # covrl.yaml: an alias
     assert recipes.algorithms() == ("ippo", "mappo")
 
 
@@ -51,6 +51,12 @@ def test_a_model_override_makes_the_recipes_model_section_that_model():
     assert (tuned.sections["train"]["episodes"], tuned.sections["env"]["reward"]) == (
         400, "awareness")
     assert tuned.sections["train"]["lr"] == soft.sections["train"]["lr"]  # DAgger's and PPO's
+    both = by_name()["student_universal_ppo_v1"]  # that, over eight tasks at once
+    assert both.sections["env"]["reward"] == "awareness" and both.sections["model"] == \
+        soft.sections["model"]
+    assert len(both.sections["train"]["configs"]) == 8
+    assert (both.sections["train"]["episodes"], both.sections["train"]["select_every"]) == (
+        1920, 0)
 
 
 def test_algo_pins_and_families():

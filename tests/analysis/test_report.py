@@ -56,3 +56,36 @@ def test_the_cli_rejects_a_missing_folder_and_a_bad_option(tmp_path):
         main([str(tmp_path / "nowhere")])
     with pytest.raises(SystemExit):
         main([str(tmp_path), "--gif-every", "0"])
+
+
+def test_evaluations_score_each_policy_by_its_covrl_evaluate_result(make_run, edit_result,
+                                                                      tmp_path):
+    """``--evaluations``: a policy's score is its ``evaluation.json`` (here on the test start
+    states), not its training's ``results.json``; a baseline scored on other start states
+    is refused, by name of the protocols."""
+    import json
+
+    test = {"seed": 9000, "episodes": 3, "sample": False, "failures": 0}
+    for config in ((2, 5.0, 5.0), (4, 5.0, 15.0)):
+        n = config[0]
+        for name, z in (("random", 0.2), ("greedy", 0.4)):
+            run = make_run(tmp_path / "test", f"{name}_{n}", name, config, mean_awareness=[z] * 3)
+            edit_result(run, lambda r: r["config"].update(eval=test))
+        trained = make_run(tmp_path / "train", f"paper_{n}", "ippo", config,
+                           mean_awareness=[0.3] * 3)  # its training's own evaluation
+        evaluation = json.loads((trained / "results.json").read_text())
+        evaluation.update(mean_awareness=0.7, eval=test, env_overrides={})
+        evaluation["per_episode"]["mean_awareness"] = [0.7] * 3
+        (tmp_path / "test" / f"paper_{n}").mkdir()
+        (tmp_path / "test" / f"paper_{n}" / "evaluation.json").write_text(json.dumps(evaluation))
+    out = tmp_path / "out"
+    main([str(tmp_path / "test"), str(tmp_path / "train"), "--out", str(out), "--evaluations"])
+    table = (out / "table1.md").read_text()
+    assert table.startswith("Every policy scored by `covrl-evaluate` (its `evaluation.json`), "
+                            "on the 3 start states of eval seed 9000")
+    assert "0.700" in table and "0.300" not in table
+    assert (out / "aggregate.md").read_text().startswith("Every policy scored")
+    edit_result(tmp_path / "test" / "greedy_2",
+                lambda r: r["config"]["eval"].update(seed=1000, episodes=10))
+    with pytest.raises(SystemExit, match=r"\(1000, 10, False\), \(9000, 3, False\)"):
+        main([str(tmp_path / "test"), "--out", str(out), "--evaluations"])

@@ -156,7 +156,8 @@ def test_one_dagger_run_labels_in_each_of_its_configurations(tmp_path, tiny_cfg)
     assert env.rollout(3, policy_for(env, tmp_path / "checkpoints" / "last.pt"))[
         "agents", "action"].shape == (2, 3, 5)
     for bad in (("train.configs=[{view_radius: 2}]",),  # what the model reads: not a task
-                ("train.configs=[{n_agents: 3}]", "train.episodes=4")):  # no PPO over them
+                ("train.configs=[{n_agents: 3}]", "train.episodes=4",  # PPO over them:
+                 "train.collectors=2")):  # in this process
         with pytest.raises(ValueError, match="train.configs"):
             validate(tiny_cfg(*student_cfg, *bad))
 
@@ -354,3 +355,44 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
     validate(tiny_cfg(*more, data, "train.dagger_beta=0.5", "train.dagger_iterations=1"))
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
         imitation.load_round(tmp_path / "a" / "dagger" / "round_0.pt", [("agents", "last_move")])
+
+
+def test_ppo_over_configurations_takes_each_in_turn_with_its_own_constants(tmp_path, tiny_cfg,
+                                                                          monkeypatch):
+    """``train.configs`` with PPO: iteration i collects and learns in configuration i mod K;
+    every pass of the network in it (the rollouts, the critic's values, the loss) reads that
+    configuration's sigma, each configuration's targets are normalised by statistics of its
+    own, and the evaluation runs on the run's own env; the run resumes from its checkpoint."""
+    from covrl.learning.checkpoint import load_checkpoint
+    from covrl.learning.models import gnn
+
+    seen = []  # the sigma of every pass of the network, in order
+    forward = gnn.MessagePassing.forward
+
+    def spy(self, *args, **kwargs):
+        seen.append(float(self.sigma[0]))
+        return forward(self, *args, **kwargs)
+
+    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.configs=[{n_agents: 2, sensing_radius: 2.5},"
+                   "{sensing_radius: 1.0, grid_size: [7, 5]}]", "train.episodes=12")
+    result = train(cfg, tmp_path / "a")
+    assert result["iterations"] == 3 and result["frames"] == 3 * 4 * cfg.env.max_steps
+    def changes(values):  # the values in order, each repeat of the one before left out
+        return [v for k, v in enumerate(values) if k == 0 or values[k - 1] != v]
+
+    # each collector's first call when it is made, iterations 0, 1, 2, then the evaluation
+    # on the run's own env
+    assert changes(seen) == [2.5, 1.0, 2.5, 1.0, 2.5, cfg.env.sensing_radius]
+    saved = load_checkpoint(tmp_path / "a" / "checkpoints" / "last.pt")
+    norms = [saved["loss_module"], saved["configurations"][0]["loss_module"]]
+    assert [n["value_norm.running_mean"].shape[0] for n in norms] == [2, cfg.env.n_agents]
+    assert all(n["value_norm.debiasing_term"] > 0 for n in norms)  # each learnt its own
+    more = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                    "train.configs=[{n_agents: 2, sensing_radius: 2.5},"
+                    "{sensing_radius: 1.0, grid_size: [7, 5]}]", "train.episodes=16",
+                    f"train.resume={tmp_path / 'a' / 'checkpoints' / 'last.pt'}")
+    seen.clear()
+    assert train(more, tmp_path / "b")["iterations"] == 4
+    assert changes(seen) == [2.5, 1.0, cfg.env.sensing_radius]  # iteration 3: configuration 1

@@ -32,7 +32,7 @@ dagger_label_every: 1     # the teacher labels (and may drive) every this many s
 dagger_epochs: 4          # passes over all labelled states after each round
 dagger_temperature: 0.0   # 0: learn the teacher's move; > 0: a soft target, softmax of the teacher's scores of each agent's moves over this (mean Z summed over the look-ahead)
 dagger_symmetries: false  # true: learn each minibatch turned by a random symmetry of the grid (mirrors; quarter turns on a square grid)
-configs: []               # DAgger over several tasks: env overrides, e.g. [{n_agents: 2, sensing_radius: 7}, {obstacles: warehouse}] (model=gnn, train.episodes=0); []: the run's env
+configs: []               # several tasks: env overrides, e.g. [{n_agents: 2, sensing_radius: 7}, {obstacles: warehouse}] (model=gnn): DAgger labels in each, PPO iteration i collects in task i mod K; []: the run's env
 dagger_data: []           # runs' dagger/ folders: their saved rounds, in order, are taken in place of labelling new ones
 teacher: rollout          # who labels: rollout (the centralised rollout teacher, below) or a baseline's name (an ablation of the teacher's quality)
 teacher_horizon: 30       # the teacher's look-ahead, steps (baseline=teacher's horizon)
