@@ -38,7 +38,7 @@ export out bin
 mkdir -p "$out/test/baselines"
 # runs finished on another machine and committed (experiments/export_runs.py) count as done
 for kept in docs/results/runs/student_table1/*/; do
-  [ -d "$out/$(basename "$kept")" ] || cp -r "$kept" "$out/"
+  [ -d "$kept" ] && [ ! -d "$out/$(basename "$kept")" ] && cp -r "$kept" "$out/"
 done
 cp -rn docs/results/runs/student_table1_test/. "$out/test/" 2> /dev/null || true
 for s in $seeds; do for row in $rows; do echo "$row $s"; done; done \

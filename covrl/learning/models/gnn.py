@@ -72,7 +72,8 @@ class MessagePassing(nn.Module):
         self.window = nn.Sequential(
             nn.Conv2d(channels, 16, 3, padding=1), activation(),
             nn.Conv2d(16, 32, 3, stride=2, padding=1), activation(),
-            nn.Conv2d(32, 32, 3, stride=2, padding=1), activation(), nn.Flatten())
+            nn.Conv2d(32, 32, 3, stride=2, padding=1), activation(), nn.Flatten()
+        ).to(memory_format=torch.channels_last)  # see forward
         side = (((view_side + 1) // 2) + 1) // 2  # after the two stride-2 convolutions
         self.encode = mlp([32 * side * side + channels * coarse_side ** 2 + 6
                            + 5 * last_move, hidden], activation)
@@ -110,7 +111,11 @@ class MessagePassing(nn.Module):
         if self.last_move:
             own.append(nn.functional.one_hot(last_move.reshape(m, n).long(), 5).float())
         own = torch.cat(own, -1)
-        window = self.window(local_view.flatten(0, 1)).view(m, n, -1)
+        # channels last: oneDNN's convolutions on the CPU, forward and backward, in 0.6 of the
+        # time they take in the default layout (docs/performance.md); the same values to
+        # float rounding
+        window = self.window(local_view.flatten(0, 1).contiguous(
+            memory_format=torch.channels_last)).view(m, n, -1)
         h = self.encode(torch.cat((window, coarse_view.flatten(2), own), -1))  # [M, N, hid]
 
         linked = self.links(position, alive)  # [M, N, N]: row i, the agents i hears
