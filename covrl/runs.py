@@ -43,14 +43,24 @@ def table1_row(result: dict) -> str:
 
 
 def git_revision() -> str:
-    """The revision of the checkout covrl runs from; ``"unknown"`` outside a git checkout
-    (an installed wheel)."""
+    """The revision of the checkout covrl runs from, with ``+changes`` where its tracked files
+    differ from it; ``"unknown"`` outside a git checkout (an installed wheel)."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=5).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5)
-        return out.stdout.strip() or "unknown"
+        revision = git("rev-parse", "HEAD")
+        return (revision + ("+changes" if git("status", "--porcelain", "--untracked-files=no")
+                            else "")) if revision else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def stopwatch() -> tuple[float, str]:
+    """What :func:`finish` needs from a run's start: ``time.perf_counter()`` and the code's
+    revision then (a run that outlasts a commit ran the code it started with)."""
+    return time.perf_counter(), git_revision()
 
 
 def machine(device: str) -> str:
@@ -70,16 +80,17 @@ def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
     if done.exists():
         print(f"{done} exists: skipping this run")
         return json.loads(done.read_text())
-    started = time.perf_counter()
+    started = stopwatch()
     return finish(cfg, run_dir, method, job(), started)
 
 
-def finish(cfg, run_dir: Path, method: str, result: dict, started: float) -> dict:
-    """``result`` with ``method``, the resolved ``config``, ``git_revision``,
-    ``wall_seconds`` (since ``started``, a ``time.perf_counter()``), ``finished_at`` (UTC,
-    ISO 8601) and ``machine`` added, written to ``run_dir / results.json``; returns it."""
+def finish(cfg, run_dir: Path, method: str, result: dict, started: tuple[float, str]) -> dict:
+    """``result`` with ``method``, the resolved ``config``, ``git_revision`` (at the start,
+    :func:`stopwatch`), ``wall_seconds`` (since the start), ``finished_at`` (UTC, ISO 8601) and
+    ``machine`` added, written to ``run_dir / results.json``; returns it."""
+    seconds, revision = started
     result.update(method=method, config=OmegaConf.to_container(cfg, resolve=True),
-                  git_revision=git_revision(), wall_seconds=time.perf_counter() - started,
+                  git_revision=revision, wall_seconds=time.perf_counter() - seconds,
                   finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   machine=machine(cfg.device))
     write_json_atomic(Path(run_dir) / RESULTS, result)

@@ -35,7 +35,7 @@ from covrl.learning.policy import RolloutPolicy, make_actor
 from covrl.learning.seeds import clip_grad_norm, seeds_of, stack, unstack
 from covrl.learning.selection import Selection
 from covrl.metrics import connectivity_score
-from covrl.runs import RESULTS, finish, run_once
+from covrl.runs import RESULTS, finish, run_once, stopwatch
 
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 REWARD = ("next", "agents", "reward")  # eq. (8), as the env gives it and the logs show it
@@ -269,7 +269,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                         lambda: train_and_evaluate(cfg, [run_dir], run_dir)[0])
     dirs = [run_dir / f"seed{seed}" for seed in cfg.train.seeds]
     if not all((d / RESULTS).exists() for d in dirs):
-        started = time.perf_counter()
+        started = stopwatch()
         for seed, d, result in zip(cfg.train.seeds, dirs,
                                    train_and_evaluate(cfg, dirs, run_dir), strict=True):
             if result is not None:

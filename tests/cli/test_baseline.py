@@ -72,3 +72,17 @@ def test_multirun_subdir_names_baseline_and_configuration(cfg_of):
                  "env.comm_range=5", name="baseline", return_hydra_config=True)
     # sigma as typed (it may be a list, one per agent, so the schema does not make it a float)
     assert cfg.hydra.sweep.subdir == "random_N6_s7_R5.0"
+
+
+def test_a_run_records_the_revision_it_started_with(tmp_path, tiny_cfg, monkeypatch):
+    """A run that outlasts a commit ran the code of its start: ``git_revision`` is the one of
+    then, not of when it finished."""
+    from covrl import runs
+
+    revisions = iter(["abc", "def"])  # at the start, and at any later call
+    monkeypatch.setattr(runs, "git_revision", lambda: next(revisions))
+    cfg = tiny_cfg(name="baseline")
+    result = runs.run_once(cfg, tmp_path, "lawnmower", lambda: {k: 0.5 for k in runs.TABLE1})
+    assert result["git_revision"] == "abc"
+    assert json.loads((tmp_path / "results.json").read_text())["git_revision"] == "abc"
+    assert next(revisions) == "def"  # asked once, at the start
