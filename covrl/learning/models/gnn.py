@@ -113,9 +113,11 @@ class MessagePassing(nn.Module):
         own = torch.cat(own, -1)
         # channels last: oneDNN's convolutions on the CPU, forward and backward, in 0.6 of the
         # time they take in the default layout (docs/performance.md); the same values to
-        # float rounding
-        window = self.window(local_view.flatten(0, 1).contiguous(
-            memory_format=torch.channels_last)).view(m, n, -1)
+        # float rounding. Not under vmap (train.seeds), which has no channels-last layout
+        view = local_view.flatten(0, 1)
+        if not torch._C._functorch.is_batchedtensor(view):
+            view = view.contiguous(memory_format=torch.channels_last)
+        window = self.window(view).view(m, n, -1)
         h = self.encode(torch.cat((window, coarse_view.flatten(2), own), -1))  # [M, N, hid]
 
         linked = self.links(position, alive)  # [M, N, N]: row i, the agents i hears
