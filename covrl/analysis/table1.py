@@ -58,7 +58,7 @@ def compact_cell(runs: Sequence[Run]) -> tuple[float, str]:
 
 
 def compact_row(config: Config, methods: dict[Method, list[Run]], columns: Sequence[Method],
-                paper: dict[str, str] | None) -> str:
+                paper: dict[str, str] | None, reference: bool = False) -> str:
     cells = [(math.nan, "—") if paper is None else (
         round(float(paper[Z]), METRICS[Z].digits),
         f"{paper[Z]} / {float(paper[XI]):.1f}")]
@@ -71,9 +71,23 @@ def compact_row(config: Config, methods: dict[Method, list[Run]], columns: Seque
                       f"{statistics.fmean(pooled(methods[best], XI)):.1f}"))
     cells += [compact_cell(methods.get(m, [])) for m in columns]
     top = max((v for v, _ in cells if not math.isnan(v)), default=None)
+    if reference:  # beside the others, never the row's best: it reads the whole state
+        cells.append((math.nan, teacher_cell(methods)))
     n, sigma, comm = config
     return (f"| {n} | {sigma:g} | {comm:g} | "
             + " | ".join(f"**{t}**" if v == top else t for v, t in cells) + " |")
+
+
+def teacher_cell(methods: dict[Method, list[Run]]) -> str:
+    """The upper reference's mean Z, ξ and its seconds a decision (one env's state)."""
+    runs = next((rs for m, rs in methods.items() if m.reference), None)
+    if not runs:
+        return "—"
+    states = sum(len(r.result["per_episode"]["mean_awareness"]) * r.max_steps for r in runs)
+    seconds = sum(r.result.get("eval_seconds", math.nan) for r in runs) / states
+    cost = "" if math.isnan(seconds) else f" ({seconds:.3f} s a state)"
+    return (f"{fmt_num(statistics.fmean(pooled(runs, Z)), 4)}, "
+            f"{statistics.fmean(pooled(runs, XI)):.1f}{cost}")
 
 
 def table1_markdown(groups: Groups, paper: dict[Config, dict[str, str]]) -> str:
@@ -88,12 +102,20 @@ def table1_markdown(groups: Groups, paper: dict[Config, dict[str, str]]) -> str:
         f"mean ξ** ({EPISODES_MARK}: one seed, the interval is over its evaluation episodes). "
         "Bold: the highest mean Z of the row. Every metric, every baseline, and the spread "
         f"over evaluation episodes are in [{FULL}]({FULL}).", "",
+    ]
+    reference = any(m.reference for m in methods)
+    if reference:
+        lines += ["The centralised teacher reads the whole state and plans on the exact step: "
+                  "an upper reference (mean Z, ξ, its seconds a decision for one env's state), "
+                  "never the best baseline and never bold.", ""]
+    lines += [
         "| N | σ (m) | R (m) | paper | best baseline | " + " | ".join(map(label, columns))
-        + " |",
-        "|" + "---|" * (5 + len(columns)),
+        + (" | centralised teacher" if reference else "") + " |",
+        "|" + "---|" * (5 + len(columns) + reference),
     ]
     for config in sorted(set(groups) | set(paper)):
-        lines.append(compact_row(config, groups.get(config, {}), columns, paper.get(config)))
+        lines.append(compact_row(config, groups.get(config, {}), columns, paper.get(config),
+                                 reference))
     lines += ["", "## What each method is", "",
               "Read from each run's resolved config (`results.json`), never typed by hand. A "
               "method is named by the frozen recipe its config matches "

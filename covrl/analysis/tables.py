@@ -27,7 +27,10 @@ def fmt_config(config: Config) -> str:
 
 def label(method: Method) -> str:
     """A method's name in a table: ``tree_residual_mappo_v1 MAPPO``, ``greedy (baseline)``,
+    ``teacher (centralised teacher, an upper reference)``,
     ``custom MAPPO (formation_tree prior, shield, ...)``."""
+    if method.reference:
+        return f"{method.baseline} (centralised teacher, an upper reference)"
     if not method.trained:
         return f"{method.baseline} (baseline)"
     if method.custom:

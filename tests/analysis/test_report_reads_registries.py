@@ -34,5 +34,11 @@ def test_an_upper_reference_is_shown_but_never_the_best_baseline(make_run, edit_
     write_report([root], out, log=lambda *a: None, warn=lambda *a: None)
     compact = (out / "table1.md").read_text()
     assert "greedy 0.5000" in compact and "teacher 0.9000" not in compact
-    assert "teacher (centralised teacher, an upper reference)" in (
-        out / "table1_full.md").read_text() + compact
+    full = (out / "table1_full.md").read_text()
+    assert "teacher (centralised teacher, an upper reference)" in full
+    assert "teacher (baseline)" not in full
+    # its own column, beside the best baseline, never bold although its 0.9 tops the row
+    header = next(line for line in compact.splitlines() if line.startswith("| N |"))
+    assert header.endswith("| centralised teacher |")
+    row = next(line for line in compact.splitlines() if "greedy 0.5000" in line)
+    assert row.split(" | ")[-1].startswith("0.9000, ") and "**0.9000" not in row
