@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from covrl.analysis.methods import Method
 from covrl.analysis.runs import Config, Groups, Run
-from covrl.analysis.stats import best_baseline, episode_sd, pooled
+from covrl.analysis.stats import best_baseline, episode_sd, pooled, pooled_mean
 from covrl.analysis.tables import (
     EPISODES_MARK,
     baselines_line,
@@ -86,8 +86,7 @@ def teacher_cell(methods: dict[Method, list[Run]]) -> str:
     states = sum(len(r.result["per_episode"]["mean_awareness"]) * r.max_steps for r in runs)
     seconds = sum(r.result.get("eval_seconds", math.nan) for r in runs) / states
     cost = "" if math.isnan(seconds) else f" ({seconds:.3f} s a state)"
-    return (f"{fmt_num(statistics.fmean(pooled(runs, Z)), 4)}, "
-            f"{statistics.fmean(pooled(runs, XI)):.1f}{cost}")
+    return f"{fmt_num(pooled_mean(runs, Z), 4)}, {pooled_mean(runs, XI):.1f}{cost}"
 
 
 def table1_markdown(groups: Groups, paper: dict[Config, dict[str, str]]) -> str:
