@@ -74,7 +74,7 @@ def test_typos_and_wrong_types_fail_at_composition(override, cfg_of):
     ("train.reward_scale=0", "train.reward_scale"),
     ("model.no_reversal=true", "model.no_reversal"),  # a rule that reads no last move
     ("model.inputs=[]", "model.inputs"), ("model.name=cnn", "model.name"),
-    ("model.prior=nobody", "model.prior"), ("recipe=covrl algo=ippo", "algo"),
+    ("model.prior=nobody", "model.prior"), ("recipe=tree_residual_mappo_v1 algo=ippo", "algo"),
     ("train.critic_coef=-1", "train.critic_coef"),
     ("train.critic_only_iterations=-1", "train.critic_only_iterations"),
     ("threads=0", "threads"),
@@ -156,8 +156,9 @@ def test_the_recipes_set_their_pieces_and_overrides_apply_on_top(cfg_of):
 
 def test_recipe_covrl_is_the_current_best_under_its_frozen_name(cfg_of):
     """The alias resolves to one frozen recipe, and what is recorded is that recipe's name."""
-    covrl, frozen = cfg_of("recipe=covrl"), cfg_of("recipe=tree_residual_mappo_v1")
-    assert covrl == frozen and covrl.recipe == "tree_residual_mappo_v1"
+    covrl, frozen = cfg_of("recipe=covrl"), cfg_of("recipe=student_ppo_v1")
+    assert covrl == frozen and covrl.recipe == "student_ppo_v1"
+    assert covrl.model.name == "gnn" and covrl.model.prior is None  # nothing hand-written
 
 
 def test_tiny_shared_recipe_run_with_views(tmp_path, tiny_cfg):
@@ -227,8 +228,9 @@ def test_gae_learns_from_scaled_rewards_and_the_logs_show_them_raw(tiny_cfg):
     assert abs(metrics["episode_reward/mean"]) > 1  # raw: the paper's terms are tens a step
 
 
-@pytest.mark.parametrize("overrides", [("algo=ippo",), ("recipe=covrl",),
-                                       ("recipe=covrl", "model.critic_state=false")])
+@pytest.mark.parametrize("overrides", [("algo=ippo",), ("recipe=tree_residual_mappo_v1",),
+                                       ("recipe=tree_residual_mappo_v1",
+                                        "model.critic_state=false")])
 def test_gae_on_the_critics_own_values_is_torchrls_estimator_with_its_critic(overrides,
                                                                              tiny_cfg):
     """``ppo_update`` gives the estimator the values of the states and next states, which it

@@ -77,7 +77,7 @@ def test_the_state_critic_reads_the_global_state_with_one_value_per_agent(cfg_of
     env = CoverageEnv(num_envs=4, n_agents=n, grid_size=(6, 5), sensing_radius=1.5,
                       comm_range=2.0, global_state=True, seed=0, compile=False)
     torch.manual_seed(0)
-    cfg = cfg_of("recipe=covrl")
+    cfg = cfg_of("recipe=tree_residual_mappo_v1")
     critic = make_critic(env, cfg.model, cfg.algo, "cpu")
     assert critic.in_keys == ["state"]
     mlp = next(m for m in critic.modules() if isinstance(m, AgentMLP))
@@ -226,7 +226,7 @@ def test_no_reversal_bars_undoing_the_own_last_move_unless_the_prior_undoes_it(p
         make_actor(CoverageEnv(**kwargs), cfg_of(*overrides).model, "cpu")
 
 
-@pytest.mark.parametrize("recipe", ["covrl", "paper"])
+@pytest.mark.parametrize("recipe", ["tree_residual_mappo_v1", "paper"])
 def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
     """RolloutPolicy, as training collects with it: eager, it writes the actor's logits, prior
     moves (a second time under ROLLOUT_PRIOR) and, from the same generator state, the very
@@ -234,7 +234,7 @@ def test_the_rollout_policy_draws_the_actors_moves(recipe, cfg_of):
     float32 tolerance and the same moves (drawn and most likely), step after step, with the
     actor's parameters."""
     cfg = cfg_of(f"recipe={recipe}")
-    masked = recipe == "covrl"
+    masked = recipe != "paper"
     env = CoverageEnv(num_envs=3, n_agents=3, grid_size=(10, 10), sensing_radius=2.0,
                       comm_range=4.0, shield=masked, last_move=masked, seed=0, compile=False)
     torch.manual_seed(0)
