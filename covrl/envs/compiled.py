@@ -28,6 +28,10 @@ from covrl.envs import step as step_module
 AUTO_MIN_ENVS = 64
 COMPILE_CHOICES = ("auto", True, False)
 QUIET_SECONDS = 0.1  # a first call this fast compiled nothing: nothing to announce
+# Graphs dynamo keeps of one function (one a shape) before it runs that function eagerly for
+# good; its default, 8, is too few for a training over several configurations: the step of
+# eight configurations at their collection and look-ahead batch sizes is 16-24 graphs.
+RECOMPILE_LIMIT = 64
 
 logger = logging.getLogger(__name__)
 
@@ -88,13 +92,19 @@ class Compiled:
     """``compiled``, a ``torch.compile`` of ``fn`` (``what`` it is), which times the first
     call of each input shape (the compilation; ``shape(*args)`` names the shape) and falls
     back to ``fn`` for good if compiling fails. The env's step is one; the rollout policy's
-    probabilities another (:mod:`covrl.learning.policy`)."""
+    probabilities another (:mod:`covrl.learning.policy`), the teacher's bases a third. Each
+    is inference, so it is called without autograd: dynamo guards on the grad mode, and a
+    caller with autograd on would cost a second graph of the same shape. Dynamo's limit on
+    graphs a function is raised to :data:`RECOMPILE_LIMIT`."""
 
     def __init__(self, fn, compiled, what: str, shape):
         self.eager, self.compiled, self.what, self.shape = fn, compiled, what, shape
         self.fn = compiled
         self.shapes: set[str] = set()
+        dynamo = torch._dynamo.config
+        dynamo.recompile_limit = max(dynamo.recompile_limit, RECOMPILE_LIMIT)
 
+    @torch.no_grad()
     def __call__(self, *args):
         if self.fn is not self.compiled:
             return self.fn(*args)

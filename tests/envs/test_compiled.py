@@ -87,3 +87,24 @@ def test_the_first_call_says_how_long_it_compiled(caplog):
         step(state, action, env.params)
     lines = messages(caplog)
     assert len(lines) == 1 and lines[0].startswith("compiled the step for B=2, N=3, 6x5 in ")
+
+
+def test_one_graph_a_shape_for_more_shapes_than_dynamos_default_and_either_grad_mode():
+    """A training over several configurations calls the step at many shapes: each keeps its
+    compiled graph (dynamo's default limit, 8, would run the ninth eagerly for good), and a
+    caller with autograd on reuses the graph compiled under autograd off."""
+    from torch._dynamo.testing import CompileCounter
+
+    counter = CompileCounter()
+
+    def double(x):
+        return x * 2 + 1
+
+    fn = compiled.Compiled(double, torch.compile(double, backend=counter, dynamic=False),
+                           "a test function", lambda x: str(tuple(x.shape)))
+    shapes = range(1, 13)
+    for n in shapes:
+        with torch.no_grad():
+            torch.testing.assert_close(fn(torch.ones(n)), torch.full((n,), 3.0))
+        fn(torch.ones(n))  # autograd on: the same graph
+    assert counter.frame_count == len(shapes) and fn.fn is fn.compiled
