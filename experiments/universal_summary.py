@@ -7,7 +7,8 @@ the policy's mean to the best baseline and to greedy.
     .venv/bin/python experiments/universal_summary.py <out dir> [<task>=<specialist run> ...]
 
 A specialist's ``<run>_seed<k>`` folders (e.g. ``row_N2s7R15_seed0``, ``_seed1``) give its
-``results.json``, scored at the end of its training on the same start states.
+scores on the same start states: ``evaluation.json`` where there is one (the test folders of
+``experiments/student_table1.sh``), else ``results.json``, scored at the end of its training.
 """
 
 from __future__ import annotations
@@ -36,8 +37,12 @@ def scores(out: Path) -> tuple[dict, dict]:
 
 
 def specialist(run: str) -> list[float]:
-    return [json.loads(f.read_text())["mean_awareness"]
-            for f in sorted(Path(run).parent.glob(Path(run).name + "_seed*/results.json"))]
+    """Each seed's score: its ``evaluation.json`` (a re-scoring, e.g. on the test start
+    states) where the folder has one, else its training's ``results.json``."""
+    folders = sorted(Path(run).parent.glob(Path(run).name + "_seed*"))
+    return [json.loads(next(f / name for name in ("evaluation.json", "results.json")
+                            if (f / name).exists()).read_text())["mean_awareness"]
+            for f in folders if (f / "evaluation.json").exists() or (f / "results.json").exists()]
 
 
 def table(out: Path, specialists: dict[str, str]) -> str:
