@@ -21,6 +21,10 @@ from collections import defaultdict
 from pathlib import Path
 
 
+# the contenders, longest names first (formation_local before formation)
+BASELINES = ("formation_local", "formation_tree", "formation", "greedy", "lawnmower")
+
+
 def scores(out: Path) -> tuple[dict, dict]:
     """``{task: {policy: [Z per seed]}}`` and ``{task: {baseline: Z}}``."""
     policies: dict = defaultdict(lambda: defaultdict(list))
@@ -29,10 +33,10 @@ def scores(out: Path) -> tuple[dict, dict]:
         label, task = re.fullmatch(r"(.*)_seed\d+_(.*)", file.parent.name).groups()
         policies[task][label].append(json.loads(file.read_text())["mean_awareness"])
     for file in (out / "baselines").glob("*/results.json"):
-        baseline, task = next((b, file.parent.name[len(b) + 1:]) for b in
-                              ("formation_local", "formation_tree", "formation", "greedy",
-                               "lawnmower") if file.parent.name.startswith(b + "_"))
-        baselines[task][baseline] = json.loads(file.read_text())["mean_awareness"]
+        found = next(((b, file.parent.name[len(b) + 1:]) for b in BASELINES
+                      if file.parent.name.startswith(b + "_")), None)
+        if found:  # random, where a folder has it, is no contender
+            baselines[found[1]][found[0]] = json.loads(file.read_text())["mean_awareness"]
     return policies, baselines
 
 
