@@ -8,7 +8,7 @@
 #   bash experiments/student_universal_ppo.sh <out> [seed]
 # The test start states, once the recipe is final:
 #   SEED=9000 EPISODES=100 bash experiments/universal_eval.sh <out>/universal_test \
-#     universal=<out>/student_universal_ppo_v1_seed<seed>
+#     universal_seed<seed>=<out>/student_universal_ppo_v1_seed<seed>
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: experiments/student_universal_ppo.sh <out> [seed]}
@@ -18,4 +18,4 @@ run=$out/student_universal_ppo_v1_seed$seed
 [ -f "$run/results.json" ] || "$bin/covrl-train" recipe=student_universal_ppo_v1 \
   train.seed="$seed" eval.seed=2000 eval.episodes=50 eval.gif=false threads="${THREADS:-1}" \
   logger=csv hydra.run.dir="$run"
-bash experiments/universal_eval.sh "$out/validation" universal="$run"
+bash experiments/universal_eval.sh "$out/validation" "universal_seed$seed=$run"

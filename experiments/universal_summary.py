@@ -5,6 +5,15 @@ given, the best baseline (greedy, the formation sweeps, lawnmower) and greedy, a
 the policy's mean to the best baseline and to greedy.
 
     .venv/bin/python experiments/universal_summary.py <out dir> [<task>=<specialist run> ...]
+        [baselines=<dir>]
+
+``baselines=<dir>`` reads the baselines of more tasks from ``<dir>/<baseline>_<task>/`` (e.g.
+the Table I rows' test baselines, ``docs/results/runs/student_table1_test/baselines``), beside
+``<out dir>/baselines``. Journal note 77's tables:
+
+    .venv/bin/python experiments/universal_summary.py docs/results/runs/student_universal/universal_test \
+        baselines=docs/results/runs/student_table1_test/baselines \
+        N2s5R5=docs/results/runs/student_table1_test/student_ppo_v1_N2s5R5 ...
 
 A specialist's ``<run>_seed<k>`` folders (e.g. ``row_N2s7R15_seed0``, ``_seed1``) give its
 scores on the same start states: ``evaluation.json`` where there is one (the test folders of
@@ -25,14 +34,17 @@ from pathlib import Path
 BASELINES = ("formation_local", "formation_tree", "formation", "greedy", "lawnmower")
 
 
-def scores(out: Path) -> tuple[dict, dict]:
-    """``{task: {policy: [Z per seed]}}`` and ``{task: {baseline: Z}}``."""
+def scores(out: Path, more_baselines: Path | None = None) -> tuple[dict, dict]:
+    """``{task: {policy: [Z per seed]}}`` and ``{task: {baseline: Z}}`` (``out/baselines``,
+    then ``more_baselines`` for the tasks it has)."""
     policies: dict = defaultdict(lambda: defaultdict(list))
     baselines: dict = defaultdict(dict)
     for file in sorted(out.glob("*/evaluation.json")):  # <label>_seed<k>_<task>
         label, task = re.fullmatch(r"(.*)_seed\d+_(.*)", file.parent.name).groups()
         policies[task][label].append(json.loads(file.read_text())["mean_awareness"])
-    for file in (out / "baselines").glob("*/results.json"):
+    files = [*(out / "baselines").glob("*/results.json"),
+             *(more_baselines.glob("*/results.json") if more_baselines else [])]
+    for file in files:
         found = next(((b, file.parent.name[len(b) + 1:]) for b in BASELINES
                       if file.parent.name.startswith(b + "_")), None)
         if found:  # random, where a folder has it, is no contender
@@ -49,8 +61,8 @@ def specialist(run: str) -> list[float]:
             for f in folders if (f / "evaluation.json").exists() or (f / "results.json").exists()]
 
 
-def table(out: Path, specialists: dict[str, str]) -> str:
-    policies, baselines = scores(out)
+def table(out: Path, specialists: dict[str, str], more_baselines: Path | None = None) -> str:
+    policies, baselines = scores(out, more_baselines)
     lines = ["| task | policy | mean Z (seeds) | specialist (seeds) | best baseline | greedy | "
              "gap to best | gap to greedy |", "|---|---|---|---|---|---|---|---|"]
     for task in sorted(set(baselines) & set(policies), key=lambda t: (t[0] == "M", t)):
@@ -70,4 +82,6 @@ def table(out: Path, specialists: dict[str, str]) -> str:
 
 
 if __name__ == "__main__":
-    print(table(Path(sys.argv[1]), dict(a.split("=", 1) for a in sys.argv[2:])))
+    given = dict(a.split("=", 1) for a in sys.argv[2:])
+    more = given.pop("baselines", None)
+    print(table(Path(sys.argv[1]), given, Path(more) if more else None))
