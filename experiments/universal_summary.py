@@ -11,9 +11,10 @@ the policy's mean to the best baseline and to greedy.
 the Table I rows' test baselines, ``docs/results/runs/student_table1_test/baselines``), beside
 ``<out dir>/baselines``. Journal note 77's tables:
 
-    .venv/bin/python experiments/universal_summary.py docs/results/runs/student_universal/universal_test \
-        baselines=docs/results/runs/student_table1_test/baselines \
-        N2s5R5=docs/results/runs/student_table1_test/student_ppo_v1_N2s5R5 ...
+    runs=docs/results/runs
+    .venv/bin/python experiments/universal_summary.py $runs/student_universal/universal_test \
+        baselines=$runs/student_table1_test/baselines \
+        N2s5R5=$runs/student_table1_test/student_ppo_v1_N2s5R5 ...
 
 A specialist's ``<run>_seed<k>`` folders (e.g. ``row_N2s7R15_seed0``, ``_seed1``) give its
 scores on the same start states: ``evaluation.json`` where there is one (the test folders of
@@ -28,7 +29,6 @@ import statistics
 import sys
 from collections import defaultdict
 from pathlib import Path
-
 
 # the contenders, longest names first (formation_local before formation)
 BASELINES = ("formation_local", "formation_tree", "formation", "greedy", "lawnmower")
