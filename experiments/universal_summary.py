@@ -56,9 +56,9 @@ def specialist(run: str) -> list[float]:
     """Each seed's score: its ``evaluation.json`` (a re-scoring, e.g. on the test start
     states) where the folder has one, else its training's ``results.json``."""
     folders = sorted(Path(run).parent.glob(Path(run).name + "_seed*"))
-    return [json.loads(next(f / name for name in ("evaluation.json", "results.json")
-                            if (f / name).exists()).read_text())["mean_awareness"]
-            for f in folders if (f / "evaluation.json").exists() or (f / "results.json").exists()]
+    files = [next((f / n for n in ("evaluation.json", "results.json") if (f / n).exists()), None)
+             for f in folders]
+    return [json.loads(file.read_text())["mean_awareness"] for file in files if file]
 
 
 def table(out: Path, specialists: dict[str, str], more_baselines: Path | None = None) -> str:
