@@ -298,8 +298,9 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     optim = make_optimizer(losses[0].parameters(), cfg.train.lr)
     generators = ([torch.Generator(device).manual_seed(seed) for seed in seeds]
                   if len(seeds) > 1 else [None])  # of the minibatches; None: torch's default
-    selections = [Selection(c, a, device, iterations(cfg.train), compile=env.step_compiled)
-                  for c, a in zip(cfgs, actors, strict=True)]
+    tasks = [t.env for t in task_configs(cfg)] if len(envs) > 1 else None  # scored by selection
+    selections = [Selection(c, a, device, iterations(cfg.train), compile=env.step_compiled,
+                            tasks=tasks) for c, a in zip(cfgs, actors, strict=True)]
     # seeds side by side: their list names it, so other lists in the same dir start their own
     name = "last.pt" if len(seeds) == 1 else f"seeds_{'_'.join(map(str, seeds))}.pt"
     checkpoint = TrainingCheckpoint(home / "checkpoints" / name, cfg, envs,

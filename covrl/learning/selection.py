@@ -9,6 +9,11 @@ A residual actor's most likely move is a fixed change of its prior's, and one se
 can help or hurt on nearly every start state at once. Scored at the end of the critic-only
 iterations (``train.critic_only_iterations``), the actor is still its prior, so the selected
 policy can fall back to it.
+
+A run over several configurations (``train.configs``) scores the actor on each one's
+validation start states; its score is the mean over them of each configuration's mean
+awareness divided by that of the first actor scored, so that a configuration whose awareness
+runs near 0.9 weighs as much as one near 0.45.
 """
 
 from __future__ import annotations
@@ -25,20 +30,23 @@ class Selection:
     """Scores ``actor`` on ``train.select_episodes`` validation start states (the same ones
     every time) after every ``train.select_every``-th iteration and after the last, and keeps
     the weights that scored best. Off (``select_every=0``) it scores nothing and the run's
-    policy is its last actor. The validation env and policy are compiled where the training
-    env is: a run scores them tens of times."""
+    policy is its last actor. ``tasks``: the env configs scored (``[cfg.env]`` unless given;
+    several: see the module's note). The validation envs and policy are compiled where the
+    training env is: a run scores them tens of times."""
 
-    def __init__(self, cfg, actor, device, last: int, compile: bool):
+    def __init__(self, cfg, actor, device, last: int, compile: bool, tasks=None):
         self.every, self.last = cfg.train.select_every, last  # last: the run's iterations
         self.seed, self.actor = cfg.train.select_seed, actor
-        self.history: list[tuple[int, float]] = []  # (iteration, validation mean awareness)
+        self.history: list[tuple[int, float]] = []  # (iteration, score)
+        self.tasks: list[list[float]] = []  # each score's mean awareness in each task
         self.best: dict | None = None  # {"iteration", "score", "actor"}: the best so far
         if self.every:
             validation = OmegaConf.merge(cfg.eval, {"episodes": cfg.train.select_episodes,
                                                     "seed": self.seed})
-            self.env = make_eval_env(cfg.env, validation, device, compile=compile)
+            self.envs = [make_eval_env(task, validation, device, compile=compile)
+                         for task in tasks or [cfg.env]]
             self.policy = RolloutPolicy(actor, compile=compile)
-            self.free = params.free_cells(self.env.params, "cpu").flatten()
+            self.free = [params.free_cells(env.params, "cpu").flatten() for env in self.envs]
 
     def due(self, iteration: int) -> bool:
         """Whether the actor after ``iteration`` (1-based) iterations is scored."""
@@ -46,12 +54,16 @@ class Selection:
 
     def __call__(self, iteration: int) -> float:
         """Score the actor as it is after ``iteration`` iterations; keep it if it is the best."""
-        self.env.set_seed(self.seed)  # the same start states for every score
-        retarget(self.actor, self.env)  # PPO over several configurations leaves another's
-        training = self.actor.training
-        stats = rollout_statistics(self.env, self.policy.eval())
+        training, scores = self.actor.training, []
+        for env, free in zip(self.envs, self.free, strict=True):
+            env.set_seed(self.seed)  # the same start states for every score
+            retarget(self.actor, env)  # PPO over several configurations leaves another's
+            stats = rollout_statistics(env, self.policy.eval())
+            scores.append(summarise(stats, env.n_agents, free)["mean_awareness"])
         self.actor.train(training)
-        score = summarise(stats, self.env.n_agents, self.free)["mean_awareness"]
+        self.tasks.append(scores)
+        score = scores[0] if len(scores) == 1 else \
+            sum(s / f for s, f in zip(scores, self.tasks[0], strict=True)) / len(scores)
         self.history.append((iteration, score))
         if self.best is None or score > self.best["score"]:
             self.best = {"iteration": iteration, "score": score,
@@ -67,14 +79,21 @@ class Selection:
         """What ``results.json`` says of the selection (nothing when it is off)."""
         if self.best is None:
             return {}
+        if len(self.tasks[0]) == 1:
+            return {"selected_iteration": self.best["iteration"],
+                    "selected_validation_awareness": self.best["score"],
+                    "validation_awareness": [list(h) for h in self.history]}
         return {"selected_iteration": self.best["iteration"],
-                "selected_validation_awareness": self.best["score"],
-                "validation_awareness": [list(h) for h in self.history]}
+                "selected_validation_score": self.best["score"],
+                "validation_score": [list(h) for h in self.history],
+                "validation_awareness_by_task": [[i, *t] for (i, _), t
+                                                 in zip(self.history, self.tasks, strict=True)]}
 
     def state_dict(self) -> dict:
-        return {"history": list(self.history), "best": self.best}
+        return {"history": list(self.history), "tasks": list(self.tasks), "best": self.best}
 
     def load_state_dict(self, state: dict | None) -> None:
         state = state or {"history": [], "best": None}
         self.history = [tuple(h) for h in state["history"]]
+        self.tasks = [list(t) for t in state.get("tasks", [[s] for _, s in self.history])]
         self.best = state["best"]
