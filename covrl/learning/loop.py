@@ -355,7 +355,8 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
                 if selections[0].due(iteration):
                     unstack(actor, actors)  # each seed's actor, as its selection scores it
                     for logger, selection in zip(loggers, selections, strict=True):
-                        logger.log_scalar("validation/mean_awareness", selection(iteration),
+                        logger.log_scalar("validation/mean_awareness" if tasks is None
+                                          else "validation/score", selection(iteration),
                                           step=frames)
                 if iteration % cfg.train.checkpoint_every == 0:
                     checkpoint.save(iteration, frames)
