@@ -107,6 +107,7 @@ class TrainConfig:
     dagger_temperature: float = MISSING
     dagger_data: list[str] = MISSING
     configs: list[Any] = MISSING
+    mixed_configs: bool = MISSING
     dagger_symmetries: bool = MISSING
     teacher: str = MISSING
     teacher_horizon: int = MISSING
@@ -248,6 +249,10 @@ def validate(cfg) -> None:
     _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
                  for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
+    _require(not t.mixed_configs or (t.configs and t.num_envs % len(t.configs) == 0),
+             "train.mixed_configs", t.mixed_configs, f"false, or true with train.configs and "
+             f"train.num_envs={t.num_envs} a multiple of their number (each iteration collects "
+             f"num_envs / K episodes in each of the K configurations)")
     _require(not t.configs or cfg.model.name == "gnn", "train.configs",
              OmegaConf.to_container(t.configs), "[] unless model=gnn (weights that fit every "
              "N and grid)")

@@ -8,6 +8,9 @@
 #            (train.select_every=16 train.select_episodes=10; 8 scores, 640 episodes of
 #            compute that is not training)
 #   ppo:     twice the PPO episodes, 480 a configuration (train.episodes=3840; 4,096 in all)
+#   mixed:   every configuration in every iteration, 2 of its 16 episodes in each, and each
+#            minibatch step the mean of the eight configurations' losses
+#            (train.mixed_configs=true)
 #   dagger3: a third imitation round of 16 teacher-driven episodes a configuration
 #            (train.dagger_iterations=3; 384 DAgger episodes, 2,304 in all)
 # ROUNDS=<a v1 run of the same seed>/dagger reuses that run's two teacher-driven rounds,
@@ -23,8 +26,9 @@ seed=${SEED:-0}
 rounds=${ROUNDS:+train.dagger_data=[$ROUNDS]}
 mkdir -p "$out"
 declare -A change=([select]="train.select_every=16 train.select_episodes=10"
-                   [ppo]="train.episodes=3840" [dagger3]="train.dagger_iterations=3")
-cells=${CELLS:-select ppo dagger3}
+                   [ppo]="train.episodes=3840" [mixed]="train.mixed_configs=true"
+                   [dagger3]="train.dagger_iterations=3")
+cells=${CELLS:-select mixed ppo dagger3}
 for cell in $cells; do
   run=$out/${cell}_seed$seed
   mkdir -p "$run"

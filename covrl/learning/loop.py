@@ -119,47 +119,76 @@ def values_of_states(critic, data: TensorDictBase, seeds: int = 1) -> None:
     nxt.set(key, next_value)
 
 
-def ppo_update(loss_module, optim, data: TensorDictBase, train_cfg,
-               actor_learns: bool = True, generators=(None,)) -> TensorDictBase:
+def ppo_update(loss_module, optim, data, train_cfg, actor_learns: bool = True,
+               generators=(None,), envs=None) -> TensorDictBase:
     """GAE on one batch (on its reward times ``train.reward_scale``, which it adds to the batch
     as ``LEARNING_REWARD``), then ``epochs`` passes of clipped-PPO minibatch steps; returns the
     mean of each loss term (and the gradient norm) over the minibatches. Without
     ``actor_learns`` only the critic's term is minimised (the first iterations of a residual
     actor, ``train.critic_only_iterations``).
 
+    ``loss_module``, ``data`` and ``envs`` may be lists, one entry a configuration
+    (``train.mixed_configs``): GAE on each batch with the critic's constants set to its env's,
+    and each step minimises the mean over the configurations of their losses on one minibatch
+    of each (``train.minibatch_size / K`` frames each, so a step sees as many frames as one).
+
     With S ``generators`` the batch is S seeds' side by side (:mod:`covrl.learning.seeds`):
     each seed's minibatches from its own frames by its own generator, each loss term the mean
     over a seed's frames, their sum over the seeds minimised (no seed's term reaches another
     seed's weights), each seed's gradient clipped on its own; the loss terms and gradient
     norms returned are ``[S]`` (the loss's other outputs, which mix the seeds, are not)."""
-    seeds = len(generators)
+    several = isinstance(data, list)
+    modules, batches = (loss_module, data) if several else ([loss_module], [data])
+    seeds, k = len(generators), len(batches)
     terms = LOSS_TERMS if actor_learns else ("loss_critic",)
-    data.set(("next", *LEARNING_REWARD), data.get(REWARD) * train_cfg.reward_scale)
-    with torch.no_grad():
-        values_of_states(loss_module.critic_network, data, seeds)
-        loss_module.value_estimator(data)
-    frames = data.exclude("next").reshape(-1)  # with GAE done the loss reads no next state
-    size = min(train_cfg.minibatch_size, frames.numel() // seeds)
+    streams = []  # each configuration's minibatches
+    for i, (module, batch) in enumerate(zip(modules, batches, strict=True)):
+        if several:
+            retarget(module.critic_network, envs[i])
+        batch.set(("next", *LEARNING_REWARD), batch.get(REWARD) * train_cfg.reward_scale)
+        with torch.no_grad():
+            values_of_states(module.critic_network, batch, seeds)
+            module.value_estimator(batch)
+        frames = batch.exclude("next").reshape(-1)  # with GAE done the loss reads no next state
+        size = min(train_cfg.minibatch_size // k, frames.numel() // seeds)
+        streams.append(minibatches(frames, size, train_cfg.epochs, generators))
     losses = []
-    for batch in minibatches(frames, size, train_cfg.epochs, generators):
-        loss_vals = loss_module(batch)
-        if seeds > 1:  # each seed's mean of each term (the loss reduced nothing)
-            loss_vals = loss_vals.named_apply(
-                lambda name, v: v.reshape(seeds, -1).mean(1) if name.startswith("loss_")
-                else v)
-        loss = sum(loss_vals[k].sum() for k in terms)
+    for step in zip(*streams, strict=True):  # as many of each: the same frames, sizes
+        loss, parts = 0, []
+        for module, batch in zip(modules, step, strict=True):
+            loss_vals = module(batch)  # each configuration's constants: its loss's own
+            if seeds > 1:  # each seed's mean of each term (the loss reduced nothing)
+                loss_vals = loss_vals.named_apply(
+                    lambda name, v: v.reshape(seeds, -1).mean(1) if name.startswith("loss_")
+                    else v)
+            loss = loss + sum(loss_vals[t].sum() for t in terms) / k
+            parts.append(loss_vals.detach())
         loss.backward()
-        grad_norm = clip_grad_norm(list(loss_module.parameters()), train_cfg.max_grad_norm,
+        grad_norm = clip_grad_norm(list(modules[0].parameters()), train_cfg.max_grad_norm,
                                    seeds)
         optim.step()
         optim.zero_grad()
-        losses.append(loss_vals.detach().set("grad_norm", grad_norm))
+        losses.append(mean_of(parts).set("grad_norm", grad_norm))
     if seeds == 1:
         return torch.stack(losses).mean()
     # the loss's other outputs (clip fraction, entropy, ESS ...) are over all seeds at once
     per_seed = [k for k, v in losses[0].items() if v.shape == (seeds,)]
     return torch.stack([part.select(*per_seed) for part in losses]).apply(
         lambda v: v.mean(0), batch_size=[])
+
+
+def mean_of(parts: list[TensorDictBase]) -> TensorDictBase:
+    """The mean of each entry over ``parts`` (one loss output a configuration), or the one;
+    an entry of another shape in each (one value an agent, N differing) is a mean of means."""
+    if len(parts) == 1:
+        return parts[0]
+    out = parts[0].empty()
+    for key in parts[0].keys(True, True):
+        values = [part.get(key) for part in parts]
+        if any(v.shape != values[0].shape for v in values):
+            values = [v.mean() for v in values]
+        out.set(key, torch.stack(values).mean(0))
+    return out
 
 
 def make_logger(cfg, run_dir: Path):
@@ -178,25 +207,32 @@ def seed_part(td: TensorDictBase, seed: int, seeds: int) -> TensorDictBase:
     return td.unflatten(0, (seeds, td.shape[0] // seeds))[seed]  # not -1: nested dims keep it
 
 
-def log_iteration(loggers: list, bar, data: TensorDictBase, losses: TensorDictBase,
+def log_iteration(loggers: list, bar, data: list[TensorDictBase], losses: TensorDictBase,
                   frames: int, seconds: tuple[float, float]) -> None:
     """Scalars of one iteration to each seed's logger (one logger a seed, its part of
-    ``data`` and ``losses``), a summary to the progress bar (the seeds' mean)."""
+    ``data`` and ``losses``), a summary to the progress bar (the seeds' mean). ``data``: the
+    iteration's batches, one a configuration collected in; with several, each metric they
+    share is their mean and each one's mean Z is ``awareness/mean_Z_config<k>``."""
     collect, update = seconds
     seeds, shown = len(loggers), []
+    numel = sum(d.numel() for d in data)
     for seed, logger in enumerate(loggers):
-        part = seed_part(data, seed, seeds)
-        metrics = episode_metrics(part)
+        parts = [episode_metrics(seed_part(d, seed, seeds)) for d in data]
+        metrics = {k: sum(p[k] for p in parts) / len(parts) for k in parts[0]
+                   if all(k in p for p in parts)}
+        if len(parts) > 1:
+            metrics.update({f"awareness/mean_Z_config{k}": p["awareness/mean_Z"]
+                            for k, p in enumerate(parts)})
         metrics.update({f"loss/{key}": float(value)
                         for key, value in seed_part(losses, seed, seeds).items()})
         metrics.update({"time/collect_seconds": collect, "time/update_seconds": update,
-                        "time/fps": part.numel() / (collect + update)})
+                        "time/fps": numel / seeds / (collect + update)})
         for key, value in metrics.items():
             logger.log_scalar(key, value, step=frames)
         shown.append(metrics)
-    bar.update(data.numel())
+    bar.update(numel)
     mean = {k: sum(m[k] for m in shown) / seeds for k in shown[0]}
-    bar.set_postfix(fps=f"{data.numel() / (collect + update):.0f}",
+    bar.set_postfix(fps=f"{numel / (collect + update):.0f}",
                     reward=f"{mean['episode_reward/mean']:.0f}",
                     Z=f"{mean['awareness/mean_Z']:.3f}",
                     conn=f"{mean['connectivity/fraction_connected']:.2f}")
@@ -217,10 +253,14 @@ def task_configs(cfg) -> list:
 def ppo_envs(cfg, env) -> list:
     """The envs PPO collects in: ``env`` (the run's own), or with ``train.configs`` one of each
     configuration; iteration ``i`` collects one episode in each env of configuration
-    ``i mod K``. A run without PPO episodes collects nowhere: ``[env]``."""
+    ``i mod K``, or with ``train.mixed_configs`` in each of ``train.num_envs / K`` envs of
+    every configuration. A run without PPO episodes collects nowhere: ``[env]``."""
     if not (cfg.train.configs and cfg.train.episodes):
         return [env]
-    return [make_train_env(c) for c in task_configs(cfg)]
+    share = cfg.train.num_envs // len(cfg.train.configs) if cfg.train.mixed_configs else \
+        cfg.train.num_envs
+    return [make_train_env(OmegaConf.merge(c, {"train": {"num_envs": share}}))
+            for c in task_configs(cfg)]
 
 
 def retarget_all(modules, env, configurations: int) -> None:
@@ -314,7 +354,9 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
         retarget(actor, env)  # its constants: the run's own env's
         checkpoint.save(iteration, frames)
 
-    frames_per_batch = cfg.train.num_envs * cfg.env.max_steps  # of each seed
+    mixed = cfg.train.mixed_configs and len(envs) > 1  # every configuration each iteration
+    frames_per_batch = cfg.env.max_steps * (  # of each seed, in each env of envs
+        cfg.train.num_envs // len(envs) if mixed else cfg.train.num_envs)
     total_frames = (cfg.train.episodes + dagger_episodes(cfg.train)) * cfg.env.max_steps
     remaining = max(total_frames - frames, frames_per_batch)
     if cfg.train.collectors == 1:  # the actor for rollouts, compiled with the step
@@ -334,20 +376,27 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     with StopRequest() as stop:
         try:
             while frames < total_frames:
-                task = iteration % len(envs)  # this iteration's configuration
-                retarget_all((actor, critic), envs[task], len(envs))
-                data = next(batches[task])
+                tasks = range(len(envs)) if mixed else [iteration % len(envs)]  # collected in
+                data = []
+                for task in tasks:
+                    retarget_all((actor, critic), envs[task], len(envs))
+                    data.append(next(batches[task]))
                 collected = time.perf_counter()
                 # a residual actor starts as its prior, an imitated one as its teacher's
                 # student: the critic learns its values first
                 starts_trained = cfg.model.prior is not None or cfg.train.dagger_iterations
                 actor_learns = not starts_trained or \
                     iteration >= cfg.train.critic_only_iterations
-                terms = ppo_update(losses[task], optim, data, cfg.train, actor_learns,
-                                   generators)
+                if mixed:
+                    terms = ppo_update(losses, optim, data, cfg.train, actor_learns,
+                                       generators, envs)
+                else:
+                    terms = ppo_update(losses[tasks[0]], optim, data[0], cfg.train,
+                                       actor_learns, generators)
                 for collector in collectors:
                     collector.update_policy_weights_()
-                iteration, frames = iteration + 1, frames + data.numel() // len(seeds)
+                iteration = iteration + 1
+                frames += sum(d.numel() for d in data) // len(seeds)
                 if iteration == first + 1:  # what exists after the first, which compiled,
                     gc.freeze()  # lives to the end: full collections need not walk it
                 log_iteration(loggers, bar, data, terms, frames,

@@ -396,3 +396,49 @@ def test_ppo_over_configurations_takes_each_in_turn_with_its_own_constants(tmp_p
     seen.clear()
     assert train(more, tmp_path / "b")["iterations"] == 4
     assert changes(seen) == [2.5, 1.0, cfg.env.sensing_radius]  # iteration 3: configuration 1
+
+
+def test_mixed_configurations_collect_and_learn_in_every_one_each_iteration(tmp_path, tiny_cfg,
+                                                                            monkeypatch):
+    """``train.mixed_configs``: each iteration collects ``num_envs / K`` episodes in every
+    configuration and each minibatch step averages one minibatch of each, every pass of the
+    network with its own configuration's constants."""
+    from covrl.config import validate
+    from covrl.learning import loop
+    from covrl.learning.checkpoint import load_checkpoint
+    from covrl.learning.models import gnn
+
+    seen, steps = [], []  # the sigma of every pass; each configuration's frames, minibatch
+    forward = gnn.MessagePassing.forward
+
+    def spy(self, *args, **kwargs):
+        seen.append(float(self.sigma[0]))
+        return forward(self, *args, **kwargs)
+
+    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    draw = loop.minibatches
+    monkeypatch.setattr(loop, "minibatches", lambda frames, size, *a: steps.append(
+        (frames.numel(), size)) or draw(frames, size, *a))
+    configs = ("train.configs=[{n_agents: 2, sensing_radius: 2.5},"
+               "{sensing_radius: 1.0, grid_size: [7, 5]}]")
+    cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true", configs,
+                   "train.mixed_configs=true", "train.episodes=8", "train.epochs=1")
+    result = train(cfg, tmp_path)
+    assert result["iterations"] == 2 and result["frames"] == 8 * cfg.env.max_steps
+    # each iteration: 2 envs of each configuration, 12 steps, 24 frames; minibatches of 12,
+    # half of train.minibatch_size, from each
+    assert steps == [(24, 12)] * 4
+
+    def changes(values):
+        return [v for k, v in enumerate(values) if k == 0 or values[k - 1] != v]
+
+    # the collectors' first calls, then each iteration: both collections, both critics'
+    # values, and the two minibatch steps, each on both configurations' losses in turn; then
+    # the evaluation on the run's own env
+    assert changes(seen) == [2.5, 1.0] + [2.5, 1.0] * 8 + [cfg.env.sensing_radius]
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    norms = [saved["loss_module"], saved["configurations"][0]["loss_module"]]
+    assert all(n["value_norm.debiasing_term"] > 0 for n in norms)  # both learnt every time
+    with pytest.raises(ValueError, match="train.mixed_configs"):  # 4 envs over 3
+        validate(tiny_cfg(*GNN, "train.configs=[{n_agents: 2},{n_agents: 3},{n_agents: 4}]",
+                          "train.mixed_configs=true"))
