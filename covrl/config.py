@@ -249,10 +249,16 @@ def validate(cfg) -> None:
     _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
                  for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
-    _require(not t.mixed_configs or (t.configs and t.num_envs % len(t.configs) == 0),
-             "train.mixed_configs", t.mixed_configs, f"false, or true with train.configs and "
-             f"train.num_envs={t.num_envs} a multiple of their number (each iteration collects "
-             f"num_envs / K episodes in each of the K configurations)")
+    _require(not t.mixed_configs or (t.configs and t.num_envs % len(t.configs) == 0
+                                     and t.minibatch_size >= len(t.configs)),
+             "train.mixed_configs", t.mixed_configs, f"false, or true with train.configs, "
+             f"train.num_envs={t.num_envs} a multiple of their number and "
+             f"train.minibatch_size={t.minibatch_size} at least it (each iteration collects "
+             f"num_envs / K episodes in each of the K configurations, each step minibatch_size"
+             f" / K frames of each)")
+    _require(not (t.seeds and t.configs), "train.seeds", list(t.seeds),
+             "[] with train.configs (the seeds' stacked networks keep the run's own env's "
+             "constants in every configuration)")
     _require(not t.configs or cfg.model.name == "gnn", "train.configs",
              OmegaConf.to_container(t.configs), "[] unless model=gnn (weights that fit every "
              "N and grid)")

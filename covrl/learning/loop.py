@@ -376,9 +376,9 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     with StopRequest() as stop:
         try:
             while frames < total_frames:
-                tasks = range(len(envs)) if mixed else [iteration % len(envs)]  # collected in
-                data = []
-                for task in tasks:
+                collecting = range(len(envs)) if mixed else [iteration % len(envs)]
+                data = []  # one batch of each configuration collected in
+                for task in collecting:
                     retarget_all((actor, critic), envs[task], len(envs))
                     data.append(next(batches[task]))
                 collected = time.perf_counter()
@@ -391,7 +391,7 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
                     terms = ppo_update(losses, optim, data, cfg.train, actor_learns,
                                        generators, envs)
                 else:
-                    terms = ppo_update(losses[tasks[0]], optim, data[0], cfg.train,
+                    terms = ppo_update(losses[collecting[0]], optim, data[0], cfg.train,
                                        actor_learns, generators)
                 for collector in collectors:
                     collector.update_policy_weights_()

@@ -61,6 +61,9 @@ class Selection:
             stats = rollout_statistics(env, self.policy.eval())
             scores.append(summarise(stats, env.n_agents, free)["mean_awareness"])
         self.actor.train(training)
+        if self.tasks and len(self.tasks[0]) != len(scores):
+            raise ValueError(f"train.resume: a checkpoint whose selection scored "
+                             f"{len(self.tasks[0])} configurations, not {len(scores)}")
         self.tasks.append(scores)
         score = scores[0] if len(scores) == 1 else \
             sum(s / f for s, f in zip(scores, self.tasks[0], strict=True)) / len(scores)

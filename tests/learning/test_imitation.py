@@ -442,3 +442,6 @@ def test_mixed_configurations_collect_and_learn_in_every_one_each_iteration(tmp_
     with pytest.raises(ValueError, match="train.mixed_configs"):  # 4 envs over 3
         validate(tiny_cfg(*GNN, "train.configs=[{n_agents: 2},{n_agents: 3},{n_agents: 4}]",
                           "train.mixed_configs=true"))
+    with pytest.raises(ValueError, match="train.mixed_configs"):  # minibatches of 0
+        validate(tiny_cfg(*GNN, "train.configs=[{n_agents: 2},{n_agents: 3}]",
+                          "train.mixed_configs=true", "train.minibatch_size=1"))

@@ -181,6 +181,7 @@ def test_a_stopped_stack_resumes_from_its_checkpoint(tiny_cfg, tmp_path):
     (("train.seeds=[-1,2]",), "distinct seeds"),
     (("train.seeds=[0,1]", "train.dagger_iterations=1"), "train.dagger_iterations"),
     (("train.seeds=[0,1]", "train.collectors=2"), "train.collectors"),
+    (("train.seeds=[0,1]", "model=gnn", "train.configs=[{n_agents: 2}]"), "train.configs"),
 ])
 def test_bad_seeds_are_refused(tiny_cfg, overrides, words):
     with pytest.raises(ValueError, match=r"train\.seeds") as error:

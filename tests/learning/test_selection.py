@@ -60,8 +60,10 @@ def test_a_score_is_the_evaluation_of_the_actor_on_the_validation_start_states(t
 
 
 def test_a_run_reports_and_evaluates_the_actor_it_selected(tmp_path, tiny_cfg):
-    cfg = tiny_cfg("train.select_every=1", "train.episodes=12")  # 3 iterations
+    cfg = tiny_cfg("train.select_every=1", "train.episodes=12", "logger=csv")  # 3 iterations
     result = train(cfg, tmp_path)
+    logged = tmp_path / "logs" / "train" / "scalars" / "validation"
+    assert [f.name for f in logged.iterdir()] == ["mean_awareness.csv"]
     scores = [score for _, score in result["validation_awareness"]]
     assert [i for i, _ in result["validation_awareness"]] == [1, 2, 3]
     assert result["selected_validation_awareness"] == max(scores)
@@ -130,15 +132,22 @@ def test_over_configurations_the_score_is_the_mean_gain_over_the_first_scored(ti
     restored.load_state_dict(selection.state_dict())  # a resumed run normalises as before
     scores = iter([0.48, 0.8])
     assert restored(4) == pytest.approx(1.1)
+    other = Selection(cfg, actor, "cpu", 3, compile=False)  # one configuration, not two
+    other.load_state_dict(selection.state_dict())
+    scores = iter([0.5])
+    with pytest.raises(ValueError, match="train.resume"):
+        other(5)
 
 
 def test_a_run_over_configurations_scores_each_and_reports_them(tmp_path, tiny_cfg):
     cfg = tiny_cfg("model=gnn", "model.hidden=16", "model.num_cells=[16]", "env.view_radius=1",
                    "env.coarse_size=3", "env.shield=true", "train.select_every=1",
-                   "train.select_episodes=2", "train.episodes=8",
+                   "train.select_episodes=2", "train.episodes=8", "logger=csv",
                    "train.configs=[{n_agents: 2, sensing_radius: 2.5},"
                    "{sensing_radius: 1.0, grid_size: [7, 5]}]")
     result = train(cfg, tmp_path)
+    logged = tmp_path / "logs" / "train" / "scalars" / "validation"
+    assert [f.name for f in logged.iterdir()] == ["score.csv"]
     by_task = result["validation_awareness_by_task"]
     assert [row[0] for row in by_task] == [1, 2] and all(len(row) == 3 for row in by_task)
     scores = [s for _, s in result["validation_score"]]
