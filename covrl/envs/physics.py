@@ -171,11 +171,27 @@ def _each_link(links: Links, extra: int):
 
 def neighbourhood_max(values: torch.Tensor, links: Links) -> torch.Tensor:
     """``max_{j in N_i} values_j`` for ``values [B, N, ...]``, N_i being ``i`` and its
-    ``links`` (:func:`links`; a padded entry names ``i``, which changes no maximum)."""
-    out = values
-    for rows, agent, _ in _each_link(links, values.dim() - 2):
-        out = torch.maximum(out, values[rows, agent])
-    return out
+    ``links`` (:func:`links`; a padded entry names ``i``, which changes no maximum).
+
+    Eager, each column's neighbours' maps are copied whole with ``index_select`` on the
+    ``[B * N, cells]`` view into one buffer and maxed in place: the advanced index
+    ``values[rows, agent]`` copies value by value and took 3-4 times as long (B = 4, N = 64,
+    128 x 128, 18 columns: 220 ms against 47-83 ms, ``docs/performance.md``). Compiled, the
+    index stays, which inductor fuses into the step's loop over the cells."""
+    if torch.compiler.is_compiling():
+        out = values
+        for rows, agent, _ in _each_link(links, values.dim() - 2):
+            out = torch.maximum(out, values[rows, agent])
+        return out
+    b, n, degree = links.index.shape
+    flat = values.reshape(b * n, -1)
+    base = torch.arange(b, device=values.device).unsqueeze(-1) * n
+    index = (base.unsqueeze(-1) + links.index).reshape(b * n, degree)  # [B * N, D]: rows
+    out, column = flat.clone(), torch.empty_like(flat)
+    for d in range(degree):
+        torch.index_select(flat, 0, index[:, d], out=column)
+        torch.maximum(out, column, out=out)
+    return out.view(values.shape)
 
 
 def _disk(sense_d2) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
