@@ -35,6 +35,14 @@ class CoverageState(NamedTuple):
 
 
 NEVER_FAILS = -1
+# Up to this many agents a compiled step reads every other agent's maps (N - 1 columns of the
+# lists, static shapes), which inductor fuses into its loop over the cells, and unrolls the
+# collision pass; for more, the link-dependent work and the collision pass run outside the
+# compiled graph (:func:`over_links`), over the links that exist, while inductor still fuses
+# the step's cell-wise rest around them. Compiled at B = 64 (one thread, two training jobs
+# running): N = 16 on 30 x 30 took 40.9 ms a step with all columns and 48.0 over the links,
+# N = 32 on 64 x 64 624 and 524 ms.
+FUSED_MAX_AGENTS = 16
 
 
 def alive(failure_step: torch.Tensor | None, step: torch.Tensor) -> torch.Tensor | None:
@@ -89,23 +97,41 @@ def resolve_collisions(position: torch.Tensor, free: torch.Tensor,
     """Section III-B-1: one ordered pass; an agent on the cell of an earlier (already
     resolved) agent moves north-east if that is a free cell of D, else south-west, else
     stays. ``free [H, W]``: cells without obstacles; failed agents (``alive [B, N]`` False)
-    take no part."""
+    take no part. Eager, the pass starts at the first agent on an earlier agent's cell (in any
+    env; the ones before it stay where they are), and is skipped where none is. A pass of N
+    agents would unroll into a graph of N^2 ops when compiled: for more than
+    :data:`FUSED_MAX_AGENTS` agents it runs outside the compiled graph."""
+    n = position.shape[1]
+    if torch.compiler.is_compiling() and n > FUSED_MAX_AGENTS:
+        return resolve_collisions_eagerly(position, free, alive)
+    start = 1
+    if not torch.compiler.is_compiling():
+        agent = torch.arange(n, device=position.device)
+        shared = (position.unsqueeze(2) == position.unsqueeze(1)).all(-1) & \
+            (agent.view(-1, 1) > agent)  # [B, i, j]: i on the cell of an earlier j
+        if alive is not None:
+            shared &= alive.unsqueeze(2) & alive.unsqueeze(1)
+        clashing = shared.any(-1).any(0).nonzero()
+        if not len(clashing):
+            return position
+        start = int(clashing[0])
     height, width = free.shape
-    resolved = [position[:, 0]]
-    for i in range(1, position.shape[1]):
-        here = position[:, i]
-        same = (torch.stack(resolved, 1) == here.unsqueeze(1)).all(-1)  # [B, i]
+    # where each agent goes if it clashes: its own cell is not moved before its turn
+    ne, sw = position + 1, position - 1
+    ne_ok = (ne[..., 0] < width) & (ne[..., 1] < height) & \
+        free[ne[..., 1].clamp_max(height - 1), ne[..., 0].clamp_max(width - 1)]
+    sw_ok = (sw >= 0).all(-1) & free[sw[..., 1].clamp_min(0), sw[..., 0].clamp_min(0)]
+    moved = torch.where(ne_ok.unsqueeze(-1), ne, torch.where(sw_ok.unsqueeze(-1), sw, position))
+    resolved = position.clone()
+    for i in range(start, n):
+        same = (resolved[:, :i] == position[:, i:i + 1]).all(-1)  # [B, i]
         if alive is not None:
             same &= alive[:, :i] & alive[:, i:i + 1]
-        clash = same.any(-1, keepdim=True)
-        ne, sw = here + 1, here - 1
-        ne_in = (ne[:, 0] < width) & (ne[:, 1] < height)
-        ne_ok = ne_in & free[ne[:, 1].clamp_max(height - 1), ne[:, 0].clamp_max(width - 1)]
-        sw_in = (sw >= 0).all(-1)
-        sw_ok = sw_in & free[sw[:, 1].clamp_min(0), sw[:, 0].clamp_min(0)]
-        resolved.append(torch.where(clash & ne_ok.unsqueeze(-1), ne,
-                                    torch.where(clash & sw_ok.unsqueeze(-1), sw, here)))
-    return torch.stack(resolved, 1)
+        resolved[:, i] = torch.where(same.any(-1, keepdim=True), moved[:, i], position[:, i])
+    return resolved
+
+
+resolve_collisions_eagerly = torch.compiler.disable(resolve_collisions)
 
 
 def sense(position: torch.Tensor, width: int, height: int, sense_d2,
@@ -159,6 +185,13 @@ def links(neighbourhood: torch.Tensor) -> Links:
     return Links(torch.where(valid, cyclic.gather(-1, first), me), valid)
 
 
+def linked_columns(links: Links) -> Links:
+    """``links`` without the columns past the largest degree, which name no link (a compiled
+    step's lists have N - 1 columns whatever the degrees)."""
+    degree = int(links.valid.sum(-1).max()) if links.valid.numel() else 0
+    return Links(links.index[..., :degree], links.valid[..., :degree])
+
+
 def _each_link(links: Links, extra: int):
     """``(rows, agent, valid)`` for each column d of the lists: ``values[rows, agent]`` is
     each agent's d-th neighbour's ``[B, N, ...]`` slice (its own where the list is padded),
@@ -169,28 +202,60 @@ def _each_link(links: Links, extra: int):
         yield rows, links.index[..., d], links.valid[..., d].reshape(b, n, *(1,) * extra)
 
 
+CELL_BLOCK = 2048  # cells a block of :func:`neighbourhood_max`: its buffers stay in cache
+
+
+def over_links(links: Links) -> bool:
+    """Whether the link-dependent ops walk the lists' links that exist (eager, or a compiled
+    step of more than :data:`FUSED_MAX_AGENTS` agents) rather than all their columns."""
+    return not torch.compiler.is_compiling() or links.index.shape[1] > FUSED_MAX_AGENTS
+
+
 def neighbourhood_max(values: torch.Tensor, links: Links) -> torch.Tensor:
     """``max_{j in N_i} values_j`` for ``values [B, N, ...]``, N_i being ``i`` and its
     ``links`` (:func:`links`; a padded entry names ``i``, which changes no maximum).
 
-    Eager, each column's neighbours' maps are copied whole with ``index_select`` on the
-    ``[B * N, cells]`` view into one buffer and maxed in place: the advanced index
-    ``values[rows, agent]`` copies value by value and took 3-4 times as long (B = 4, N = 64,
-    128 x 128, 18 columns: 220 ms against 47-83 ms, ``docs/performance.md``). Compiled, the
-    index stays, which inductor fuses into the step's loop over the cells."""
-    if torch.compiler.is_compiling():
-        out = values
-        for rows, agent, _ in _each_link(links, values.dim() - 2):
-            out = torch.maximum(out, values[rows, agent])
-        return out
-    b, n, degree = links.index.shape
+    Compiled for a small team, the maximum over every column, which inductor fuses into
+    the step's loop over the cells; else :func:`max_over_links`."""
+    if over_links(links):
+        return max_over_links(values, links)
+    out = values
+    for rows, agent, _ in _each_link(links, values.dim() - 2):
+        out = torch.maximum(out, values[rows, agent])
+    return out
+
+
+@torch.compiler.disable
+def max_over_links(values: torch.Tensor, links: Links) -> torch.Tensor:
+    """:func:`neighbourhood_max` over the links that exist, ``B * N * (mean degree + 1)``
+    map reads. A block of :data:`CELL_BLOCK` cells at a time (its buffers then stay in
+    cache), the agents' maps are copied into a buffer sorted by degree, so that the agents
+    with a d-th link are a prefix of it: each column is then one ``index_select`` of that
+    prefix's neighbours' maps and one in-place maximum. At B = 4, N = 64, 128 x 128 (mean
+    degree 6.4, largest 16) it takes a third of the time of the 16 columns over every agent's
+    whole maps (``docs/performance.md``)."""
+    links = linked_columns(links)
+    b, n, width = links.index.shape
     flat = values.reshape(b * n, -1)
-    base = torch.arange(b, device=values.device).unsqueeze(-1) * n
-    index = (base.unsqueeze(-1) + links.index).reshape(b * n, degree)  # [B * N, D]: rows
-    out, column = flat.clone(), torch.empty_like(flat)
-    for d in range(degree):
-        torch.index_select(flat, 0, index[:, d], out=column)
-        torch.maximum(out, column, out=out)
+    degree = links.valid.reshape(b * n, width).sum(-1)
+    order = torch.sort(degree, descending=True, stable=True).indices
+    back = torch.argsort(order)
+    base = torch.arange(b, device=values.device).repeat_interleave(n) * n
+    index = (base.unsqueeze(-1) + links.index.reshape(b * n, width))[order]  # rows of flat
+    counts = (degree.unsqueeze(-1) > torch.arange(width, device=values.device)).sum(0)
+    counts = counts.tolist()  # column d's links are in the first counts[d] sorted rows
+    out = torch.empty_like(flat)
+    sorted_block = flat.new_empty((b * n, min(CELL_BLOCK, flat.shape[1])))
+    column = flat.new_empty((counts[0] if counts else 0, sorted_block.shape[1]))
+    for start in range(0, flat.shape[1], CELL_BLOCK):
+        block = flat[:, start:start + CELL_BLOCK]
+        mine = sorted_block[:, :block.shape[1]]
+        torch.index_select(block, 0, order, out=mine)
+        for d, k in enumerate(counts):
+            gathered = column[:k, :block.shape[1]]
+            torch.index_select(block, 0, index[:k, d], out=gathered)
+            torch.maximum(mine[:k], gathered, out=mine[:k])
+        out[:, start:start + CELL_BLOCK] = mine.index_select(0, back)
     return out.view(values.shape)
 
 
@@ -204,6 +269,21 @@ def _disk(sense_d2) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     return dx[keep], dy[keep], d2[keep]
 
 
+def disk_cells(position: torch.Tensor, width: int, height: int, sense_d2,
+               alive: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The disks of :func:`sense` as cell lists: ``cell [B, N, K]``, flat indices ``y W + x``
+    into a map, and ``inside [B, N, K]``, which entries are cells of the agent's disk (in D,
+    within its own radius, the agent working); the others name a cell clamped into D."""
+    device = position.device
+    dx, dy, d2 = (t.to(device) for t in _disk(sense_d2))
+    x, y = position[..., :1] + dx, position[..., 1:] + dy  # [B, N, K]: each agent's disk
+    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+    inside = inside & (d2 <= torch.tensor(sense_d2, device=device).unsqueeze(-1))
+    if alive is not None:
+        inside = inside & alive.unsqueeze(-1)
+    return y.clamp(0, height - 1) * width + x.clamp(0, width - 1), inside
+
+
 def sensing_gain(position: torch.Tensor, links: Links, width: int, height: int, sense_d2,
                  betas, alive: torch.Tensor | None = None) -> torch.Tensor:
     """The sum of (1): ``sum_{j in N_i} s_jl`` with ``s_jl = beta_j`` where j senses cell l
@@ -214,9 +294,9 @@ def sensing_gain(position: torch.Tensor, links: Links, width: int, height: int, 
     accelerator, over the maps (:func:`gain_over_maps`), which inductor fuses into the step's
     loop over the cells, where the disks' scattered adds made a compiled step 3-4 times
     slower (B = 1024, N = 4). Both add i's disk, then its links' in the order of the lists."""
-    if torch.compiler.is_compiling() or position.device.type != "cpu":
-        return gain_over_maps(sense(position, width, height, sense_d2, alive), links, betas)
-    return gain_over_disks(position, links, width, height, sense_d2, betas, alive)
+    if over_links(links) and position.device.type == "cpu":
+        return gain_over_disks(position, links, width, height, sense_d2, betas, alive)
+    return gain_over_maps(sense(position, width, height, sense_d2, alive), links, betas)
 
 
 def gain_over_maps(sensed: torch.Tensor, links: Links, betas) -> torch.Tensor:
@@ -229,6 +309,7 @@ def gain_over_maps(sensed: torch.Tensor, links: Links, betas) -> torch.Tensor:
     return gain
 
 
+@torch.compiler.disable
 def gain_over_disks(position: torch.Tensor, links: Links, width: int, height: int, sense_d2,
                     betas, alive: torch.Tensor | None = None) -> torch.Tensor:
     """:func:`sensing_gain` over the disks' cells only: each agent's map receives the cells
@@ -237,15 +318,10 @@ def gain_over_disks(position: torch.Tensor, links: Links, width: int, height: in
     for K ~ pi sigma^2 cells a disk, not a pass over the map per column."""
     b, n = position.shape[:2]
     device = position.device
-    dx, dy, d2 = (t.to(device) for t in _disk(sense_d2))
-    x, y = position[..., :1] + dx, position[..., 1:] + dy  # [B, N, K]: each agent's disk
-    inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
-    inside = inside & (d2 <= torch.tensor(sense_d2, device=device).unsqueeze(-1))
-    if alive is not None:
-        inside = inside & alive.unsqueeze(-1)
+    links = linked_columns(links)
+    cell, inside = disk_cells(position, width, height, sense_d2, alive)
     strength = torch.tensor(betas, device=device, dtype=torch.float32).unsqueeze(-1)
     weight = torch.where(inside, strength, 0.0)  # [B, N, K]: s_jl on j's disk
-    cell = y.clamp(0, height - 1) * width + x.clamp(0, width - 1)
     rows = torch.arange(b, device=device).unsqueeze(-1)
     base = (rows * n + torch.arange(n, device=device)).unsqueeze(-1) * (width * height)
     gain = torch.zeros(b * n * width * height, device=device, dtype=weight.dtype)
@@ -269,7 +345,7 @@ def update_awareness(awareness, gain, links: Links, alpha):
     tiny = torch.finfo(awareness.dtype).tiny
     keep = 1.0 - torch.as_tensor(alpha, dtype=awareness.dtype, device=awareness.device)
     latest = neighbourhood_max(awareness, links).clamp_min(tiny / keep)
-    return (keep * latest + gain).clamp_min(tiny)
+    return latest.mul_(keep).add_(gain).clamp_min_(tiny)  # in place: see normalise
 
 
 def update_last_visit(last_visit, gain, links: Links, step):
@@ -290,27 +366,62 @@ def _tenth_root_coefficients(degree: int = 7) -> tuple[float, ...]:
 TENTH_ROOT = _tenth_root_coefficients()
 
 
+NORMALISE_BLOCK = 2**18  # values a block of the eager normalisation: its temporaries in cache
+
+
 def normalise(awareness: torch.Tensor) -> torch.Tensor:
     """Eq. (7): ``Z = zeta / (1 + zeta^10)^(1/10)``, overflow-free for any zeta > 0.
 
     Above 1 it equals ``(1 + zeta^-10)^(-1/10)``, so ``Z = min(zeta, 1) (1 + t)^(-1/10)``
     with ``t = min(zeta, 1/zeta)^10`` in [0, 1] on both sides: nothing overflows, and
-    :data:`TENTH_ROOT` approximates the root there.
+    :data:`TENTH_ROOT` approximates the root there. Eager, large maps go a block of
+    :data:`NORMALISE_BLOCK` values at a time: the polynomial's twenty passes then run in cache,
+    where over whole ``[4, 64, 128, 128]`` maps they took 6 times as long
+    (``docs/performance.md``); compiled, inductor fuses them into one loop.
     """
+    if torch.compiler.is_compiling() or awareness.numel() <= NORMALISE_BLOCK:
+        return _normalised(awareness)
+    flat = awareness.reshape(-1)
+    out = torch.empty_like(flat)
+    for start in range(0, flat.numel(), NORMALISE_BLOCK):
+        out[start:start + NORMALISE_BLOCK] = _normalised(flat[start:start + NORMALISE_BLOCK])
+    return out.view(awareness.shape)
+
+
+def _normalised(awareness: torch.Tensor) -> torch.Tensor:
+    """:func:`normalise`'s formula, over the whole of ``awareness``."""
     # Below r = 0.2 the root rounds to 1 anyway; the floor keeps t a normal float, since
     # subnormal arithmetic is ~30x slower on x86 and long episodes decay zeta that far.
-    r2 = torch.minimum(awareness, awareness.reciprocal()).clamp_min(1e-3).square()
-    t = r2.square().square() * r2
-    root = TENTH_ROOT[-1]
-    for c in reversed(TENTH_ROOT[:-1]):
-        root = root * t + c
-    return awareness.clamp_max(1.0) * root
+    # In place after the first few: each new tensor is fresh memory to write.
+    r2 = torch.minimum(awareness, awareness.reciprocal()).clamp_min_(1e-3).square_()
+    t = r2.square().square_().mul_(r2)
+    root = t * TENTH_ROOT[-1] + TENTH_ROOT[-2]
+    for c in reversed(TENTH_ROOT[:-2]):
+        root.mul_(t).add_(c)
+    return root.mul_(awareness.clamp_max(1.0))
 
 
 def exploration_flags(sensed, last_visit_before, step, h_T: int):
     """e_il of (8b): agent i senses a cell whose record (before this step) is <= k - h_T."""
     stale = last_visit_before <= (step - h_T).to(last_visit_before.dtype).view(-1, 1, 1, 1)
     return sensed & stale
+
+
+def explored_cells(position: torch.Tensor, last_visit_before: torch.Tensor, step, h_T: int,
+                   free: torch.Tensor, sense_d2, alive: torch.Tensor | None = None):
+    """``sum_l e_il`` of (8b) over the cells without obstacles (``free [H, W]``), ``[B, N]``
+    float32: :func:`exploration_flags` of the disks of :func:`sense`, counted. Eager on the
+    CPU over the disks' cells (a gather of ``B * N * K`` records), else over the maps, which
+    inductor fuses into the step's loop over the cells."""
+    height, width = free.shape
+    if torch.compiler.is_compiling() or position.device.type != "cpu":
+        sensed = sense(position, width, height, sense_d2, alive) & free
+        explore = exploration_flags(sensed, last_visit_before, step, h_T)
+        return explore.flatten(2).sum(-1, dtype=torch.float32)
+    cell, inside = disk_cells(position, width, height, sense_d2, alive)
+    record = last_visit_before.flatten(2).gather(-1, cell)  # [B, N, K]
+    stale = record <= (step - h_T).to(record.dtype).view(-1, 1, 1)
+    return (inside & free.flatten()[cell] & stale).sum(-1, dtype=torch.float32)
 
 
 def initial_positions(b: int, p: CoverageParams, generator: torch.Generator,

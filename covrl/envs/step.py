@@ -13,11 +13,10 @@ from covrl.envs.physics import (
     CoverageState,
     alive,
     collision_flags,
-    exploration_flags,
+    explored_cells,
     links,
     move,
     resolve_collisions,
-    sense,
     sensing_gain,
     update_awareness,
     update_last_visit,
@@ -64,9 +63,9 @@ def step(state: CoverageState, action: torch.Tensor, p: CoverageParams):
         gain, explored, level = zeros, zeros, out["mean_z"]
     else:
         gain = z_sum - state.z_sum
-        sensed = sense(position, p.width, p.height, p.sense_d2, working)
-        explore = exploration_flags(sensed & free, state.last_visit, k, p.h_T)
-        explored, level = explore.flatten(2).sum(-1, dtype=torch.float32), zeros
+        explored = explored_cells(position, state.last_visit, k, p.h_T, free, p.sense_d2,
+                                  working)
+        level = zeros
     terms = reward_terms(p, Signals(gain, explored, level, g.connected, out_of_bounds,
                                     collided, position, working))
     out.update(reward=sum(terms.values()), collided=collided, **terms)

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs, step_mdp
 
-from covrl.envs import CoverageEnv
+from covrl.envs import CoverageEnv, physics
 from covrl.envs.reference import ReferenceCoverage
 
 SMALL = dict(grid_size=(6, 5), sensing_radius=1.5, comm_range=2.0)
@@ -288,14 +288,18 @@ HETEROGENEOUS = dict(sensing_radius=[1.0, 2.0, 1.5], beta=[1.0, 0.5, 2.0],
 
 MANY_LINKS = dict(n_agents=10, grid_size=(8, 7), sensing_radius=1.5, comm_range=3.0,
                   beta=[0.5 + 0.1 * i for i in range(10)])  # lists of length N - 1 compiled
+SWARM = dict(n_agents=physics.FUSED_MAX_AGENTS + 2, grid_size=(9, 8), sensing_radius=1.5,
+             comm_range=3.0)  # compiled: the links and the collision pass outside the graph
 
 
 @pytest.mark.parametrize("options", [{}, HETEROGENEOUS, dict(HETEROGENEOUS, reward="awareness"),
-                                     MANY_LINKS],
-                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "awareness", "N10"])
+                                     MANY_LINKS, SWARM],
+                         ids=["paper", "sigma_i-beta_i-alpha_l-obstacles", "awareness", "N10",
+                              "N18"])
 def test_compiled_step_gives_the_eager_results(options):
     """The fast path (torch.compile of step_module.step: the sensing gain over the maps, the
-    lists padded to N - 1) against the eager one (the gain over the disks): positions exact,
+    lists padded to N - 1; for N > 16 the link-dependent ops and the collision pass outside
+    the compiled graph) against the eager one (the gain over the disks): positions exact,
     maps and rewards to float32 tolerance, over 20 random steps."""
     kwargs = {"num_envs": 3, "n_agents": 3, "seed": 0, **SMALL, **options}
     eager, compiled = CoverageEnv(**kwargs), CoverageEnv(**kwargs, compile=True)

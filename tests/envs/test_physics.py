@@ -79,6 +79,33 @@ def test_resolution_is_one_ordered_pass_north_east_else_south_west():
     assert out[0].tolist() == [[0, 0], [2, 1], [1, 1]]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_resolution_skipping_the_agents_before_the_first_clash_is_the_whole_pass(seed):
+    """The eager pass starts at the first agent on an earlier one's cell: the same positions
+    as section III-B-1's pass over every agent, written out here per env, for crowded random
+    teams with obstacles and failures, and none at all changed where no cell is shared."""
+    g = torch.Generator().manual_seed(seed)
+    b, n, w, h = 6, 12, 5, 4
+    position = torch.stack([torch.randint(0, w, (b, n), generator=g),
+                            torch.randint(0, h, (b, n), generator=g)], -1)
+    free = torch.rand(h, w, generator=g) < 0.8
+    alive = torch.rand(b, n, generator=g) < 0.8
+    expected = position.clone()
+    for e in range(b):
+        for i in range(1, n):
+            x, y = position[e, i].tolist()
+            if alive[e, i] and any(alive[e, j] and expected[e, j].tolist() == [x, y]
+                                   for j in range(i)):
+                if x + 1 < w and y + 1 < h and free[y + 1, x + 1]:
+                    expected[e, i] = torch.tensor([x + 1, y + 1])
+                elif x >= 1 and y >= 1 and free[y - 1, x - 1]:
+                    expected[e, i] = torch.tensor([x - 1, y - 1])
+    assert not torch.equal(expected, position)
+    assert torch.equal(physics.resolve_collisions(position, free, alive), expected)
+    apart = torch.stack([torch.arange(n) % w, torch.arange(n) // w], -1).expand(b, n, 2)
+    assert physics.resolve_collisions(apart, free) is apart
+
+
 def test_graph_fiedler_and_clusters_of_a_path():
     # path 0-1-2 with R = 1 cell: L eigenvalues 0, 1, 3
     p = pos((0, 0), (1, 0), (2, 0))
@@ -223,6 +250,51 @@ def test_the_neighbour_lists_give_the_dense_sums_and_maxima(n):
     expected = torch.where(neighbourhood.view(b, n, n, 1, 1), values.unsqueeze(1),
                            -1.0).amax(2)
     assert torch.equal(physics.neighbourhood_max(values, lists), expected)
+    # the lists as a compiled step has them, N - 1 columns padded, give the same over links
+    pad = n - 1 - lists.index.shape[-1]
+    me = torch.arange(n).view(1, n, 1).expand(b, n, pad)
+    padded = physics.Links(torch.cat((lists.index, me), -1),
+                           torch.cat((lists.valid, torch.zeros(b, n, pad, dtype=torch.bool)), -1))
+    assert torch.equal(physics.max_over_links(values, padded), expected)
+    assert torch.equal(physics.gain_over_disks(position, padded, w, h, sense_d2, betas, alive),
+                       gain)
+
+
+def test_the_largest_cell_block_and_agents_without_links_keep_the_maximum_exact():
+    """:func:`physics.max_over_links` works a block of cells at a time: maps of more cells
+    than a block (and a last, shorter block), and a batch in which nobody has a link."""
+    g = torch.Generator().manual_seed(0)
+    b, n, cells = 2, 5, 2 * physics.CELL_BLOCK + 7
+    values = torch.rand(b, n, 1, cells, generator=g)
+    i = torch.arange(n)
+    chain = (i.view(-1, 1) - i).abs() <= 1  # a path: 0 - 1 - ... - n-1
+    neighbourhood = torch.stack((chain, torch.eye(n, dtype=torch.bool)))
+    expected = torch.where(neighbourhood.view(b, n, n, 1, 1), values.unsqueeze(1), -1.0).amax(2)
+    assert torch.equal(physics.max_over_links(values, physics.links(neighbourhood)), expected)
+    alone = physics.links(torch.eye(n, dtype=torch.bool).expand(b, n, n))
+    assert alone.index.shape[-1] == 0
+    assert torch.equal(physics.max_over_links(values, alone), values)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_exploration_counted_over_the_disks_is_the_count_of_the_flags_eq8b(seed):
+    """The eager step counts e_il of (8b) over each disk's cells; the compiled one sums the
+    flags of :func:`physics.exploration_flags` over the maps: the same counts, for random
+    records, radii, obstacles and failures (disks at the edges included)."""
+    g = torch.Generator().manual_seed(seed)
+    b, n, w, h = 3, 4, 9, 6
+    position = torch.stack([torch.randint(0, w, (b, n), generator=g),
+                            torch.randint(0, h, (b, n), generator=g)], -1)
+    record = torch.randint(-1, 12, (b, n, h, w), generator=g).float()
+    sense_d2 = tuple(torch.randint(0, 10, (n,), generator=g).tolist())
+    free = torch.rand(h, w, generator=g) < 0.8
+    alive = torch.rand(b, n, generator=g) < 0.8
+    step, h_T = torch.randint(5, 15, (b,), generator=g), 4
+    flags = physics.exploration_flags(physics.sense(position, w, h, sense_d2, alive) & free,
+                                      record, step, h_T)
+    counts = physics.explored_cells(position, record, step, h_T, free, sense_d2, alive)
+    assert counts.dtype == torch.float32 and counts.sum() > 0
+    assert torch.equal(counts, flags.flatten(2).sum(-1, dtype=torch.float32))
 
 
 def test_a_decay_per_cell_eq1():
@@ -306,6 +378,19 @@ def test_normalise_eq7_including_large_zeta():
     assert z.tolist() == pytest.approx(expected, rel=1e-6)
     assert torch.isfinite(z).all() and (z <= 1).all()
     assert (physics.normalise(torch.tensor([1e-30]))).item() == pytest.approx(1e-30)
+
+
+def test_normalise_in_blocks_is_the_formula_over_the_whole_map():
+    """Eager maps of more than a block are normalised a block at a time (the last shorter),
+    bit for bit as in one pass, the maps' shape kept; a non-contiguous input too."""
+    g = torch.Generator().manual_seed(0)
+    zeta = torch.rand(3, 5, 97, physics.NORMALISE_BLOCK // 97 // 4, generator=g) * 4
+    assert physics.NORMALISE_BLOCK < zeta.numel()
+    assert zeta.numel() % physics.NORMALISE_BLOCK
+    z = physics.normalise(zeta)
+    assert z.shape == zeta.shape and torch.equal(z, physics._normalised(zeta))
+    swapped = zeta.transpose(1, 2)
+    assert torch.equal(physics.normalise(swapped), physics._normalised(swapped))
 
 
 def run_one_step(start, action, **kw):
