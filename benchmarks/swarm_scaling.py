@@ -63,21 +63,27 @@ def main() -> None:
           "first block's seconds (compilation) beside it")
     print(f"{'B':>5} {'N':>4} {'grid':>8} {'path':>9} {'ms / step':>10} "
           f"{'ns / agent-cell':>16} {'first block s':>14} {'peak RSS GB':>12}")
+    # untimed: the first compile of the process, and inductor's pool of compile workers,
+    # which starts after it and takes the cores for some seconds
+    seconds_per_step(*CASES[0], steps=50, rounds=3)
     cost = {}
     for b, n, w in CASES + (LARGE if args.large else ()):
-        steps = max(2, min(20, int(2e7 / (b * n * w * w))))
+        steps = max(2, min(50, int(2e8 / (b * n * w * w))))  # blocks of 0.3 s or more
         paths = {"default": "auto"} if (b, n, w) in LARGE or args.default_only else PATHS
         for path, compile in paths.items():
             t, first = seconds_per_step(b, n, w, steps, args.rounds, compile)
-            if path == "default":
-                cost[b, n, w] = t / (b * n * w * w)
+            cost[b, n, w, path] = t / (b * n * w * w)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
             print(f"{b:>5} {n:>4} {f'{w}x{w}':>8} {path:>9} {t * 1e3:>10.1f} "
                   f"{t / (b * n * w * w) * 1e9:>16.2f} {first:>14.1f} {rss:>12.2f}", flush=True)
-    ratio = cost[4, 64, 128] / cost[1024, 4, 30]
-    episode = 500 * cost[1, 64, 128] * 64 * 128 * 128
-    print(f"per agent-cell, N = 64 (B = 4) / N = 4 (B = 1024): {ratio:.1f}x, target <= "
-          f"{RATIO_TARGET:g}x: {'PASS' if ratio <= RATIO_TARGET else 'MISS'}")
+    # at B = 1024 the default path is compile=True's: the ratio against either timing of it
+    ratios = {p: cost[4, 64, 128, "default"] / cost[1024, 4, 30, p]
+              for p in ("default", "compiled") if (1024, 4, 30, p) in cost}
+    episode = 500 * cost[1, 64, 128, "default"] * 64 * 128 * 128
+    print(f"per agent-cell, N = 64 (B = 4) / N = 4 (B = 1024): "
+          f"{', '.join(f'{r:.1f}x against its {p} timing' for p, r in ratios.items())}, "
+          f"target <= {RATIO_TARGET:g}x: "
+          f"{'PASS' if max(ratios.values()) <= RATIO_TARGET else 'MISS'}")
     print(f"a 64-agent 128x128 episode of 500 steps (B = 1): {episode:.0f} s, target <= "
           f"{EPISODE_TARGET_S:g} s: {'PASS' if episode <= EPISODE_TARGET_S else 'MISS'}")
     if args.large:

@@ -13,6 +13,7 @@
 #            (train.mixed_configs=true)
 #   dagger3: a third imitation round of 16 teacher-driven episodes a configuration
 #            (train.dagger_iterations=3; 384 DAgger episodes, 2,304 in all)
+#   mixsel:  mixed and select together (note 79's two gains: the maps and the R = 5 rows)
 # ROUNDS=<a v1 run of the same seed>/dagger reuses that run's two teacher-driven rounds,
 # which this seed's run would label the same (train.dagger_data checks it), so only what a
 # cell changes is new compute. One job a cell, THREADS threads each (1); every step is skipped
@@ -27,7 +28,8 @@ rounds=${ROUNDS:+train.dagger_data=[$ROUNDS]}
 mkdir -p "$out"
 declare -A change=([select]="train.select_every=16 train.select_episodes=10"
                    [ppo]="train.episodes=3840" [mixed]="train.mixed_configs=true"
-                   [dagger3]="train.dagger_iterations=3")
+                   [dagger3]="train.dagger_iterations=3"
+                   [mixsel]="train.mixed_configs=true train.select_every=16 train.select_episodes=10")
 cells=${CELLS:-select mixed ppo dagger3}
 for cell in $cells; do
   run=$out/${cell}_seed$seed
