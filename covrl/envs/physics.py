@@ -3,6 +3,7 @@ collisions, sensing (2), awareness (1) and its normalisation (7), the last-visit
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -202,7 +203,8 @@ def _each_link(links: Links, extra: int):
         yield rows, links.index[..., d], links.valid[..., d].reshape(b, n, *(1,) * extra)
 
 
-CELL_BLOCK = 2048  # cells a block of :func:`neighbourhood_max`: its buffers stay in cache
+CELL_BLOCK = 2048  # cells a block of :func:`max_over_links`: its buffers stay in cache
+SMALL_MAPS = 2**18  # values below which :func:`max_over_links` does not sort (B = 10, N = 4)
 
 
 def over_links(links: Links) -> bool:
@@ -233,14 +235,23 @@ def max_over_links(values: torch.Tensor, links: Links) -> torch.Tensor:
     with a d-th link are a prefix of it: each column is then one ``index_select`` of that
     prefix's neighbours' maps and one in-place maximum. At B = 4, N = 64, 128 x 128 (mean
     degree 6.4, largest 16) it takes a third of the time of the 16 columns over every agent's
-    whole maps (``docs/performance.md``)."""
+    whole maps (``docs/performance.md``). Maps of :data:`SMALL_MAPS` values or fewer in all
+    skip the sorting, whose own few operations cost more there than the padded entries:
+    each column is one ``index_select`` of every agent's d-th neighbour's map."""
     links = linked_columns(links)
     b, n, width = links.index.shape
     flat = values.reshape(b * n, -1)
+    base = torch.arange(b, device=values.device).repeat_interleave(n) * n
+    if flat.numel() <= SMALL_MAPS:
+        index = base.unsqueeze(-1) + links.index.reshape(b * n, width)
+        out, column = flat.clone(), torch.empty_like(flat)
+        for d in range(width):
+            torch.index_select(flat, 0, index[:, d], out=column)
+            torch.maximum(out, column, out=out)
+        return out.view(values.shape)
     degree = links.valid.reshape(b * n, width).sum(-1)
     order = torch.sort(degree, descending=True, stable=True).indices
     back = torch.argsort(order)
-    base = torch.arange(b, device=values.device).repeat_interleave(n) * n
     index = (base.unsqueeze(-1) + links.index.reshape(b * n, width))[order]  # rows of flat
     counts = (degree.unsqueeze(-1) > torch.arange(width, device=values.device)).sum(0)
     counts = counts.tolist()  # column d's links are in the first counts[d] sorted rows
@@ -259,6 +270,7 @@ def max_over_links(values: torch.Tensor, links: Links) -> torch.Tensor:
     return out.view(values.shape)
 
 
+@functools.cache
 def _disk(sense_d2) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """``(dx, dy, d2)``: every cell offset within the largest of the squared radii, ``[K]``
     ints each (K is about pi sigma^2)."""

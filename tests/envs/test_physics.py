@@ -223,7 +223,7 @@ def test_awareness_eq1_without_and_with_a_neighbour():
 
 
 @pytest.mark.parametrize("n", [3, 8, 32])
-def test_the_neighbour_lists_give_the_dense_sums_and_maxima(n):
+def test_the_neighbour_lists_give_the_dense_sums_and_maxima(n, monkeypatch):
     """Over the lists of :func:`physics.links`, the gain of (1) is the sum of the neighbours'
     disks of :func:`physics.sense` (over the disks, as the eager step adds it, and over the
     maps, as the compiled one does) and the consensus the maximum over the neighbourhood,
@@ -258,11 +258,18 @@ def test_the_neighbour_lists_give_the_dense_sums_and_maxima(n):
     assert torch.equal(physics.max_over_links(values, padded), expected)
     assert torch.equal(physics.gain_over_disks(position, padded, w, h, sense_d2, betas, alive),
                        gain)
+    monkeypatch.setattr(physics, "SMALL_MAPS", 0)  # the agents sorted by degree, as for swarms
+    assert torch.equal(physics.max_over_links(values, lists), expected)
+    assert torch.equal(physics.max_over_links(values, padded), expected)
 
 
-def test_the_largest_cell_block_and_agents_without_links_keep_the_maximum_exact():
-    """:func:`physics.max_over_links` works a block of cells at a time: maps of more cells
-    than a block (and a last, shorter block), and a batch in which nobody has a link."""
+@pytest.mark.parametrize("sorted_by_degree", [True, False])
+def test_the_largest_cell_block_and_agents_without_links_keep_the_maximum_exact(
+        sorted_by_degree, monkeypatch):
+    """:func:`physics.max_over_links` on large maps sorts the agents by degree and works a
+    block of cells at a time: maps of more cells than a block (and a last, shorter block),
+    and a batch in which nobody has a link; the same on small maps, unsorted."""
+    monkeypatch.setattr(physics, "SMALL_MAPS", 0 if sorted_by_degree else 2**30)
     g = torch.Generator().manual_seed(0)
     b, n, cells = 2, 5, 2 * physics.CELL_BLOCK + 7
     values = torch.rand(b, n, 1, cells, generator=g)
