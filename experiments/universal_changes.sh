@@ -28,8 +28,8 @@ rounds=${ROUNDS:+train.dagger_data=[$ROUNDS]}
 mkdir -p "$out"
 declare -A change=([select]="train.select_every=16 train.select_episodes=10"
                    [ppo]="train.episodes=3840" [mixed]="train.mixed_configs=true"
-                   [dagger3]="train.dagger_iterations=3"
-                   [mixsel]="train.mixed_configs=true train.select_every=16 train.select_episodes=10")
+                   [dagger3]="train.dagger_iterations=3")
+change[mixsel]="${change[mixed]} ${change[select]}"
 cells=${CELLS:-select mixed ppo dagger3}
 for cell in $cells; do
   run=$out/${cell}_seed$seed
