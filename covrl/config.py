@@ -107,6 +107,7 @@ class TrainConfig:
     dagger_temperature: float = MISSING
     dagger_data: list[str] = MISSING
     configs: list[Any] = MISSING
+    ppo_configs: list[Any] = MISSING
     mixed_configs: bool = MISSING
     dagger_symmetries: bool = MISSING
     teacher: str = MISSING
@@ -249,10 +250,17 @@ def validate(cfg) -> None:
     _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
                  for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
-    _require(not t.mixed_configs or (t.configs and t.num_envs % len(t.configs) == 0
-                                     and t.minibatch_size >= len(t.configs)),
+    _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
+                 for c in t.ppo_configs) and (not t.ppo_configs or (t.configs and t.episodes)),
+             "train.ppo_configs", OmegaConf.to_container(t.ppo_configs),
+             f"[], or with train.configs and PPO (train.episodes > 0) a list of env overrides, "
+             f"each of the keys {list(CONFIG_KEYS)}")
+    tasks = len(t.configs) + len(t.ppo_configs)  # the configurations PPO collects in
+    _require(not t.mixed_configs or (t.configs and t.num_envs % tasks == 0
+                                     and t.minibatch_size >= tasks),
              "train.mixed_configs", t.mixed_configs, f"false, or true with train.configs, "
-             f"train.num_envs={t.num_envs} a multiple of their number and "
+             f"train.num_envs={t.num_envs} a multiple of their number (with train.ppo_configs"
+             f"') and "
              f"train.minibatch_size={t.minibatch_size} at least it (each iteration collects "
              f"num_envs / K episodes in each of the K configurations, each step minibatch_size"
              f" / K frames of each)")

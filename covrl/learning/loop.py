@@ -245,22 +245,30 @@ def dagger_episodes(train_cfg) -> int:
 
 
 def task_configs(cfg) -> list:
-    """The configs DAgger labels in and PPO collects in: ``cfg`` with each of
-    ``train.configs``'s env overrides, or ``cfg`` alone."""
+    """The configs DAgger labels in: ``cfg`` with each of ``train.configs``'s env overrides,
+    or ``cfg`` alone."""
     return [OmegaConf.merge(cfg, {"env": c}) for c in cfg.train.configs] or [cfg]
+
+
+def ppo_task_configs(cfg) -> list:
+    """The configs PPO collects in and selection scores: :func:`task_configs`, then each of
+    ``train.ppo_configs`` (configurations no teacher labels, e.g. teams whose labelling
+    would cost the most)."""
+    return task_configs(cfg) + [OmegaConf.merge(cfg, {"env": c})
+                                for c in cfg.train.ppo_configs]
 
 
 def ppo_envs(cfg, env) -> list:
     """The envs PPO collects in: ``env`` (the run's own), or with ``train.configs`` one of each
-    configuration; iteration ``i`` collects one episode in each env of configuration
-    ``i mod K``, or with ``train.mixed_configs`` in each of ``train.num_envs / K`` envs of
-    every configuration. A run without PPO episodes collects nowhere: ``[env]``."""
+    of the K configurations of :func:`ppo_task_configs`; iteration ``i`` collects one episode
+    in each env of configuration ``i mod K``, or with ``train.mixed_configs`` in each of
+    ``train.num_envs / K`` envs of every configuration. A run without PPO episodes collects
+    nowhere: ``[env]``."""
     if not (cfg.train.configs and cfg.train.episodes):
         return [env]
-    share = cfg.train.num_envs // len(cfg.train.configs) if cfg.train.mixed_configs else \
-        cfg.train.num_envs
-    return [make_train_env(OmegaConf.merge(c, {"train": {"num_envs": share}}))
-            for c in task_configs(cfg)]
+    tasks = ppo_task_configs(cfg)
+    share = cfg.train.num_envs // len(tasks) if cfg.train.mixed_configs else cfg.train.num_envs
+    return [make_train_env(OmegaConf.merge(c, {"train": {"num_envs": share}})) for c in tasks]
 
 
 def retarget_all(modules, env, configurations: int) -> None:
@@ -338,7 +346,7 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
     optim = make_optimizer(losses[0].parameters(), cfg.train.lr)
     generators = ([torch.Generator(device).manual_seed(seed) for seed in seeds]
                   if len(seeds) > 1 else [None])  # of the minibatches; None: torch's default
-    tasks = [t.env for t in task_configs(cfg)] if len(envs) > 1 else None  # scored by selection
+    tasks = [t.env for t in ppo_task_configs(cfg)] if len(envs) > 1 else None  # selection's
     selections = [Selection(c, a, device, iterations(cfg.train), compile=env.step_compiled,
                             tasks=tasks) for c, a in zip(cfgs, actors, strict=True)]
     # seeds side by side: their list names it, so other lists in the same dir start their own

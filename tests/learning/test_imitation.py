@@ -445,3 +445,45 @@ def test_mixed_configurations_collect_and_learn_in_every_one_each_iteration(tmp_
     with pytest.raises(ValueError, match="train.mixed_configs"):  # minibatches of 0
         validate(tiny_cfg(*GNN, "train.configs=[{n_agents: 2},{n_agents: 3}]",
                           "train.mixed_configs=true", "train.minibatch_size=1"))
+
+
+def test_ppo_configurations_are_collected_in_but_never_labelled(tmp_path, tiny_cfg,
+                                                               monkeypatch):
+    """``train.ppo_configs``: DAgger labels only ``train.configs``' configurations, PPO
+    collects and learns in those and the PPO-only ones, each with its own constants, and
+    selection scores all of them."""
+    from covrl.config import validate
+    from covrl.learning.models import gnn
+
+    seen = []  # the sigma of every pass of the network, in order
+    forward = gnn.MessagePassing.forward
+
+    def spy(self, *args, **kwargs):
+        seen.append(float(self.sigma[0]))
+        return forward(self, *args, **kwargs)
+
+    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    student_cfg = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
+                   "train.dagger_iterations=1", "train.teacher_horizon=2",
+                   "train.teacher_bases=[greedy]")
+    cfg = tiny_cfg(*student_cfg, "train.configs=[{n_agents: 2, sensing_radius: 2.5}]",
+                   "train.ppo_configs=[{n_agents: 4, sensing_radius: 1.0}]",
+                   "train.mixed_configs=true", "train.episodes=8", "train.epochs=1",
+                   "train.select_every=1", "train.select_episodes=1")
+    result = train(cfg, tmp_path)
+    assert result["dagger_episodes"] == cfg.train.num_envs  # one round, one configuration
+    assert sorted(p.name for p in (tmp_path / "dagger").glob("round_*.pt")) == ["round_0.pt"]
+    assert result["iterations"] == 2
+    assert {1.0, 2.5} <= set(seen)  # PPO's passes in both configurations
+    assert all(len(scores) == 3 for scores in result["validation_awareness_by_task"])
+    for bad in (("train.ppo_configs=[{n_agents: 4}]", "train.episodes=8"),  # no configs
+                ("train.configs=[{n_agents: 2}]", "train.ppo_configs=[{n_agents: 4}]",
+                 "train.episodes=0"),  # no PPO to collect in them
+                ("train.configs=[{n_agents: 2}]", "train.ppo_configs=[{view_radius: 2}]",
+                 "train.episodes=8")):  # what the model reads: not a task
+        with pytest.raises(ValueError, match="train.ppo_configs"):
+            validate(tiny_cfg(*student_cfg, *bad))
+    with pytest.raises(ValueError, match="train.mixed_configs"):  # 4 envs over 3 tasks
+        validate(tiny_cfg(*student_cfg, "train.configs=[{n_agents: 2},{n_agents: 3}]",
+                          "train.ppo_configs=[{n_agents: 4}]", "train.mixed_configs=true",
+                          "train.episodes=8"))

@@ -33,6 +33,7 @@ dagger_epochs: 4          # passes over all labelled states after each round
 dagger_temperature: 0.0   # 0: learn the teacher's move; > 0: a soft target, softmax of the teacher's scores of each agent's moves over this (mean Z summed over the look-ahead)
 dagger_symmetries: false  # true: learn each minibatch turned by a random symmetry of the grid (mirrors; quarter turns on a square grid)
 configs: []               # several tasks: env overrides, e.g. [{n_agents: 2, sensing_radius: 7}, {obstacles: warehouse}] (model=gnn): DAgger labels in each, PPO iteration i collects in task i mod K; []: the run's env
+ppo_configs: []           # with configs and PPO: more tasks (env overrides) that PPO collects in and selection scores but no teacher labels, e.g. larger teams, whose labelling costs the most
 mixed_configs: false      # with configs and PPO: each iteration collects num_envs / K episodes in every configuration and each minibatch step averages the K losses on one minibatch of each; false: iteration i collects num_envs in task i mod K
 dagger_data: []           # runs' dagger/ folders: their saved rounds, in order, are taken in place of labelling new ones
 teacher: rollout          # who labels: rollout (the centralised rollout teacher, below) or a baseline's name (an ablation of the teacher's quality)
