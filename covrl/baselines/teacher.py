@@ -13,9 +13,12 @@ truncated horizon trades that guarantee for speed.
 
 It reads the whole state: every agent's position and raw map (``("agents", "awareness")``,
 which the env outputs by default), which agents work, and the shield's mask; it assumes no
-agent fails later than it already has. The look-ahead runs ``len(bases) * horizon`` steps of
-``B * 5 N`` envs per decision, batched over the candidates and the envs, through a second
-``CoverageEnv`` of the same parameters (compiled where the env's ``compile`` rule says so).
+agent fails later than it already has. The look-ahead runs, per decision and base, one step
+of ``B * 5 N`` envs (every candidate's first move), batched over the candidates and the envs,
+through a second ``CoverageEnv`` of the same parameters (compiled where the env's ``compile``
+rule says so), then ``horizon - 1`` steps of only the candidates it could take: those that
+keep a connected team connected and that the shield allows, the base's own move once (it is
+N of the 5 N). At R = 5 that leaves out about half the candidates.
 The report shows it as "centralised teacher", an upper reference kept out of the
 best-baseline column (``upper_reference`` in its config).
 
@@ -57,6 +60,7 @@ ACTION = ("agents", "action")
 LAST_MOVE = ("agents", "last_move")
 VALUE = ("agents", "teacher_value")  # [B, N, 5]: each agent's five moves, the others the base's
 STUDENT = "student"  # the base that is the policy the teacher is given (DAgger's student)
+BUCKETS = 8  # the continuations' simulator sizes: k eighths of the candidates' envs
 
 
 @dataclass
@@ -152,26 +156,47 @@ class RolloutTeacher(TensorDictModuleBase):
         return self._sims[b]
 
     @torch.no_grad()
-    def scores(self, state: CoverageState, moves: torch.Tensor, k: int
-               ) -> tuple[torch.Tensor, torch.Tensor]:
+    def scores(self, state: CoverageState, moves: torch.Tensor, k: int, wanted: torch.Tensor,
+               was_connected: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``moves [B, C, N]`` first moves, each continued by base ``k``: the summed mean Z of
         the best agent over the ``horizon`` steps ``[B, C]``, and whether the team is
-        connected after the first move ``[B, C]``."""
+        connected after the first move ``[B, C]``. Only the candidates ``wanted [B, C]`` that
+        keep a connected team (``was_connected [B]``) connected are continued past the first
+        move; the others score ``-inf``, which the teacher would give them anyway (at R = 5
+        about half the candidates break the team or are barred by the shield)."""
         b, c, n = moves.shape
-        sim, bases = self.simulator(b * c)
-        base = bases[k]
+        sim, _ = self.simulator(b * c)
         sim.state = CoverageState(*(None if x is None else x.repeat_interleave(c, 0)
                                     for x in state))
         td = TensorDict({ACTION: moves.reshape(b * c, n)}, batch_size=[b * c],
                         device=self.device)
-        total = torch.zeros(b * c, device=self.device)
-        for t in range(self.horizon):
-            nxt = sim.step(td)["next"]
-            total += nxt.get(("agents", "mean_z"))[..., 0].max(-1).values
-            if t == 0:
-                connected = nxt.get("connected")[:, 0]
-            td = base(nxt)
+        nxt = sim.step(td)["next"]
+        connected = nxt.get("connected")[:, 0]
+        kept = wanted.reshape(-1) & (connected | ~was_connected.repeat_interleave(c))
+        rows = kept.nonzero()[:, 0]
+        total = torch.full((b * c,), -float("inf"), device=self.device)
+        if len(rows):
+            total[rows] = self.continued(sim, nxt, rows, k)
         return total.view(b, c), connected.view(b, c)
+
+    def continued(self, first: CoverageEnv, nxt: TensorDictBase, rows: torch.Tensor,
+                  k: int) -> torch.Tensor:
+        """The summed mean Z of the best agent over the horizon of rows ``rows`` of ``first``
+        (the simulator after its candidates' first move, ``nxt`` its output), base ``k``
+        continuing them. They run in a simulator of the next of :data:`BUCKETS` sizes
+        (eighths of ``first``'s envs), padded with copies of the first row: a compiled step
+        compiles once a size, not once a count."""
+        quantum = -(-first.batch_size[0] // BUCKETS)
+        size = min(-(-len(rows) // quantum) * quantum, first.batch_size[0])
+        padded = torch.cat([rows, rows[:1].expand(size - len(rows))])
+        sim, bases = self.simulator(size)
+        sim.state = CoverageState(*(None if x is None else x[padded] for x in first.state))
+        nxt = nxt[padded]
+        total = nxt.get(("agents", "mean_z"))[..., 0].max(-1).values
+        for _ in range(1, self.horizon):
+            nxt = sim.step(bases[k](nxt))["next"]
+            total += nxt.get(("agents", "mean_z"))[..., 0].max(-1).values
+        return total[:len(rows)]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         state = state_of(td, self.params)
@@ -182,14 +207,19 @@ class RolloutTeacher(TensorDictModuleBase):
         for k, base in enumerate(self.bases):
             own = base(td.clone()).get(ACTION)  # [B, N]
             moves = candidates(own)  # [B, C, N]
-            total, connected = self.scores(state, moves, k)
-            if self.momentum:
-                total = total + self.momentum * (moves == last).sum(-1)
-            ok = connected | ~was_connected.unsqueeze(-1)
+            legal = torch.ones(moves.shape[:2], dtype=torch.bool, device=moves.device)
             if allowed is not None:
                 legal = allowed.unsqueeze(1).expand(*moves.shape, 5).gather(
-                    -1, moves.unsqueeze(-1)).squeeze(-1)
-                ok &= legal.all(-1)
+                    -1, moves.unsqueeze(-1)).squeeze(-1).all(-1)
+            # the base's own move is candidate 5 i + own_i of every agent i: run it once, as
+            # agent 0's, and give the others its score
+            again = (moves == own.unsqueeze(1)).all(-1)
+            again[:, :5] = False
+            total, connected = self.scores(state, moves, k, legal & ~again, was_connected)
+            total = torch.where(again, total.gather(1, own[:, :1]), total)
+            if self.momentum:
+                total = total + self.momentum * (moves == last).sum(-1)
+            ok = (connected | ~was_connected.unsqueeze(-1)) & legal
             total = total.masked_fill(~ok, -float("inf"))
             score, pick = total.max(-1)
             move = moves.gather(1, pick.view(-1, 1, 1).expand(-1, 1, moves.shape[-1]))[:, 0]

@@ -12,6 +12,7 @@ from covrl.baselines.teacher import VALUE, RolloutTeacher, candidates, state_of
 from covrl.config import compose_config, validate
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
+from covrl.envs.physics import CoverageState
 from covrl.evaluation.rollout import evaluate
 from covrl.learning.policy import RolloutPolicy, make_actor
 
@@ -141,6 +142,40 @@ def test_its_values_score_each_agents_moves_and_its_move_is_their_best():
         at_own = value.gather(-1, own.unsqueeze(-1))[..., 0]
         assert (at_own == at_own[:, :1]).all()
         td = step_mdp(env.step(out))
+
+
+def test_it_scores_as_continuing_every_candidate_would():
+    """Only the candidates it could take are continued past the first move, the base's own
+    move once: its values are those of continuing all 5 N of them (``-inf`` where one breaks
+    a connected team or the shield bars it), and its move is their best."""
+    env = CoverageEnv(num_envs=3, n_agents=4, seed=6, shield=True, **{**SMALL,
+                                                                    "comm_range": 2.0})
+    teacher = RolloutTeacher(env, horizon=4, bases=["formation_tree"], compile=False)
+    td = env.reset()
+    pruned = 0
+    for _ in range(4):
+        own = teacher.bases[0](td.clone())["agents", "action"]
+        moves = candidates(own)
+        sim, bases = teacher.simulator(60)
+        sim.state = CoverageState(*(None if x is None else x.repeat_interleave(20, 0)
+                                    for x in state_of(td, env.params)))
+        step = TensorDict({("agents", "action"): moves.reshape(60, 4)}, batch_size=[60])
+        total = torch.zeros(60)
+        for t in range(4):
+            nxt = sim.step(step)["next"]
+            total += nxt["agents", "mean_z"][..., 0].max(-1).values
+            if t == 0:
+                connected = nxt["connected"][:, 0]
+            step = bases[0](nxt)
+        legal = td["agents", "action_mask"].unsqueeze(1).expand(3, 20, 4, 5).gather(
+            -1, moves.unsqueeze(-1))[..., 0].all(-1)
+        ok = (connected.view(3, 20) | ~td["connected"]) & legal
+        expected = total.view(3, 20).masked_fill(~ok, -float("inf")).view(3, 4, 5)
+        out = teacher(td.clone())
+        torch.testing.assert_close(out["agents", "teacher_value"], expected)
+        pruned += int((~ok).sum())
+        td = step_mdp(env.step(out))
+    assert pruned > 0  # some candidates were left after their first move
 
 
 def test_with_momentum_it_repeats_last_moves_at_least_as_often():
