@@ -60,7 +60,7 @@ ACTION = ("agents", "action")
 LAST_MOVE = ("agents", "last_move")
 VALUE = ("agents", "teacher_value")  # [B, N, 5]: each agent's five moves, the others the base's
 STUDENT = "student"  # the base that is the policy the teacher is given (DAgger's student)
-BUCKETS = 8  # the continuations' simulator sizes: k eighths of the candidates' envs
+BUCKETS = 4  # the continuations' simulator sizes: k quarters of the candidates' envs
 
 
 @dataclass
@@ -184,7 +184,7 @@ class RolloutTeacher(TensorDictModuleBase):
         """The summed mean Z of the best agent over the horizon of rows ``rows`` of ``first``
         (the simulator after its candidates' first move, ``nxt`` its output), base ``k``
         continuing them. They run in a simulator of the next of :data:`BUCKETS` sizes
-        (eighths of ``first``'s envs), padded with copies of the first row: a compiled step
+        (quarters of ``first``'s envs), padded with copies of the first row: a compiled step
         compiles once a size, not once a count."""
         quantum = -(-first.batch_size[0] // BUCKETS)
         size = min(-(-len(rows) // quantum) * quantum, first.batch_size[0])

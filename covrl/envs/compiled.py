@@ -30,7 +30,9 @@ COMPILE_CHOICES = ("auto", True, False)
 QUIET_SECONDS = 0.1  # a first call this fast compiled nothing: nothing to announce
 # Graphs dynamo keeps of one function (one a shape) before it runs that function eagerly for
 # good; its default, 8, is too few for a training over several configurations: the step of
-# eight configurations at their collection and look-ahead batch sizes is 16-24 graphs.
+# eight configurations at their collection batch size and the teacher's look-ahead sizes
+# (the candidates' batch and up to four continuation sizes, :mod:`covrl.baselines.teacher`)
+# is up to 48 graphs.
 RECOMPILE_LIMIT = 64
 
 logger = logging.getLogger(__name__)
