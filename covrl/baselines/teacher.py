@@ -50,7 +50,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from covrl.baselines import BASELINES, BaselineConfig, baseline
 from covrl.envs import CoverageEnv
-from covrl.envs.compiled import Compiled
+from covrl.envs.compiled import Compiled, wants_compile
 from covrl.envs.coverage import working_agents
 from covrl.envs.params import NEVER, CoverageParams, free_cells
 from covrl.envs.physics import NEVER_FAILS, CoverageState
@@ -60,7 +60,7 @@ ACTION = ("agents", "action")
 LAST_MOVE = ("agents", "last_move")
 VALUE = ("agents", "teacher_value")  # [B, N, 5]: each agent's five moves, the others the base's
 STUDENT = "student"  # the base that is the policy the teacher is given (DAgger's student)
-BUCKETS = 4  # the continuations' simulator sizes: k quarters of the candidates' envs
+BUCKETS = 16  # the continuations' simulator sizes: k sixteenths of the candidates' envs
 
 
 @dataclass
@@ -130,30 +130,35 @@ class RolloutTeacher(TensorDictModuleBase):
                         *([LAST_MOVE] if self.momentum else [])]
         self.out_keys = [ACTION, VALUE]
         self.compile = compile  # the continuations' CoverageEnv(compile=...)
-        self._sims: dict[int, tuple[CoverageEnv, list]] = {}
+        self._sims: dict[tuple[int, bool], tuple[CoverageEnv, list]] = {}
 
-    def simulator(self, b: int) -> tuple[CoverageEnv, list]:
+    def simulator(self, b: int, continuation: bool = False) -> tuple[CoverageEnv, list]:
         """A ``CoverageEnv`` of ``b`` envs and the teacher's parameters (without the student's
         views), and the bases as its
         continuations run them (compiled where its step is: the greedy base is most of a
         continuation's time, 25 -> 15 ms a step at B = 320, the same moves), made once per
-        size."""
-        if b not in self._sims:
+        size. The candidates' first move compiles for its one size; a ``continuation``
+        simulator's step and bases compile with a dynamic batch size from the second size
+        on, one graph for all of them (a compile is 3-120 s on 2 cores)."""
+        if (b, continuation) not in self._sims:
             p = self.params
             kwargs = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
             if STUDENT not in self.names:
                 # no student's views: outputs only, which no hand-written base reads, and at
                 # N = 16 on 60x60 most of a continuation's step
                 kwargs.update(view_radius=0, coarse_size=0)
-            sim = CoverageEnv(num_envs=b, device=self.device, maps=("z",), compile=self.compile,
-                              **kwargs)
+            sim = CoverageEnv(num_envs=b, device=self.device, maps=("z",),
+                              compile=False if continuation else self.compile, **kwargs)
+            dynamic = None if continuation else False  # None: static, then dynamic B
+            if continuation and wants_compile(self.compile, b):
+                sim.compile(dynamic=dynamic)
             bases = self.bases if not sim.step_compiled else [
                 base if name == STUDENT else  # the student's own module runs it as it acts
-                Compiled(base, torch.compile(base.forward, dynamic=False),
+                Compiled(base, torch.compile(base.forward, dynamic=dynamic),
                          f"the teacher's {name} base", lambda td: f"B={td.shape[0]}")
                 for name, base in zip(self.names, self.bases, strict=True)]
-            self._sims[b] = sim, bases
-        return self._sims[b]
+            self._sims[b, continuation] = sim, bases
+        return self._sims[b, continuation]
 
     @torch.no_grad()
     def scores(self, state: CoverageState, moves: torch.Tensor, k: int, wanted: torch.Tensor,
@@ -184,12 +189,11 @@ class RolloutTeacher(TensorDictModuleBase):
         """The summed mean Z of the best agent over the horizon of rows ``rows`` of ``first``
         (the simulator after its candidates' first move, ``nxt`` its output), base ``k``
         continuing them. They run in a simulator of the next of :data:`BUCKETS` sizes
-        (quarters of ``first``'s envs), padded with copies of the first row: a compiled step
-        compiles once a size, not once a count."""
+        (sixteenths of ``first``'s envs), padded with copies of the first row."""
         quantum = -(-first.batch_size[0] // BUCKETS)
         size = min(-(-len(rows) // quantum) * quantum, first.batch_size[0])
         padded = torch.cat([rows, rows[:1].expand(size - len(rows))])
-        sim, bases = self.simulator(size)
+        sim, bases = self.simulator(size, continuation=True)
         sim.state = CoverageState(*(None if x is None else x[padded] for x in first.state))
         nxt = nxt[padded]
         total = nxt.get(("agents", "mean_z"))[..., 0].max(-1).values

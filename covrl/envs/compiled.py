@@ -30,9 +30,9 @@ COMPILE_CHOICES = ("auto", True, False)
 QUIET_SECONDS = 0.1  # a first call this fast compiled nothing: nothing to announce
 # Graphs dynamo keeps of one function (one a shape) before it runs that function eagerly for
 # good; its default, 8, is too few for a training over several configurations: the step of
-# eight configurations at their collection batch size and the teacher's look-ahead sizes
-# (the candidates' batch and up to four continuation sizes, :mod:`covrl.baselines.teacher`)
-# is up to 48 graphs.
+# eight configurations at their collection batch size and the teacher's look-ahead (the
+# candidates' batch, and its continuations' first and dynamic batch sizes,
+# :mod:`covrl.baselines.teacher`) is up to 32 graphs.
 RECOMPILE_LIMIT = 64
 
 logger = logging.getLogger(__name__)
