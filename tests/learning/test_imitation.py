@@ -34,6 +34,20 @@ class Holds(TensorDictModuleBase):
         return td.set(ACTION, torch.full(shape, HOLD)).set(VALUE, value)
 
 
+def sigmas_seen(monkeypatch) -> list:
+    """The sigma of every pass of the message-passing network from now on, in order."""
+    from covrl.learning.models import gnn
+
+    seen, forward = [], gnn.MessagePassing.forward
+
+    def spy(self, *args, **kwargs):
+        seen.append(float(self.sigma[0]))
+        return forward(self, *args, **kwargs)
+
+    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    return seen
+
+
 def student(cfg_of, env):
     torch.manual_seed(0)
     return make_actor(env, cfg_of(*GNN).model, "cpu")
@@ -364,16 +378,8 @@ def test_ppo_over_configurations_takes_each_in_turn_with_its_own_constants(tmp_p
     configuration's sigma, each configuration's targets are normalised by statistics of its
     own, and the evaluation runs on the run's own env; the run resumes from its checkpoint."""
     from covrl.learning.checkpoint import load_checkpoint
-    from covrl.learning.models import gnn
 
-    seen = []  # the sigma of every pass of the network, in order
-    forward = gnn.MessagePassing.forward
-
-    def spy(self, *args, **kwargs):
-        seen.append(float(self.sigma[0]))
-        return forward(self, *args, **kwargs)
-
-    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    seen = sigmas_seen(monkeypatch)  # the sigma of every pass of the network, in order
     cfg = tiny_cfg(*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
                    "train.configs=[{n_agents: 2, sensing_radius: 2.5},"
                    "{sensing_radius: 1.0, grid_size: [7, 5]}]", "train.episodes=12")
@@ -406,16 +412,9 @@ def test_mixed_configurations_collect_and_learn_in_every_one_each_iteration(tmp_
     from covrl.config import validate
     from covrl.learning import loop
     from covrl.learning.checkpoint import load_checkpoint
-    from covrl.learning.models import gnn
 
-    seen, steps = [], []  # the sigma of every pass; each configuration's frames, minibatch
-    forward = gnn.MessagePassing.forward
-
-    def spy(self, *args, **kwargs):
-        seen.append(float(self.sigma[0]))
-        return forward(self, *args, **kwargs)
-
-    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    seen, steps = sigmas_seen(monkeypatch), []  # each pass's sigma; each configuration's
+    # frames and minibatch size
     draw = loop.minibatches
     monkeypatch.setattr(loop, "minibatches", lambda frames, size, *a: steps.append(
         (frames.numel(), size)) or draw(frames, size, *a))
@@ -453,16 +452,8 @@ def test_ppo_configurations_are_collected_in_but_never_labelled(tmp_path, tiny_c
     collects and learns in those and the PPO-only ones, each with its own constants, and
     selection scores all of them."""
     from covrl.config import validate
-    from covrl.learning.models import gnn
 
-    seen = []  # the sigma of every pass of the network, in order
-    forward = gnn.MessagePassing.forward
-
-    def spy(self, *args, **kwargs):
-        seen.append(float(self.sigma[0]))
-        return forward(self, *args, **kwargs)
-
-    monkeypatch.setattr(gnn.MessagePassing, "forward", spy)
+    seen = sigmas_seen(monkeypatch)  # the sigma of every pass of the network, in order
     student_cfg = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
                    "train.dagger_iterations=1", "train.teacher_horizon=2",
                    "train.teacher_bases=[greedy]")
