@@ -210,6 +210,12 @@ CONFIG_KEYS = ("n_agents", "sensing_radius", "comm_range", "grid_size", "obstacl
                "failure_prob")
 
 
+def are_overrides(entries) -> bool:
+    """Whether each of ``entries`` (``train.configs``, ``train.ppo_configs``) is an env
+    override of the task's keys only."""
+    return all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS) for c in entries)
+
+
 def validate(cfg) -> None:
     """Ranges the types cannot say; the env checks its own arguments when it is built."""
     t = cfg.train
@@ -247,11 +253,9 @@ def validate(cfg) -> None:
     _require(all((Path(folder) / "round_0.pt").exists() for folder in t.dagger_data),
              "train.dagger_data", list(t.dagger_data), "a list of runs' dagger/ folders (each "
              "with round_0.pt), [] for none")
-    _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
-                 for c in t.configs), "train.configs", OmegaConf.to_container(t.configs),
+    _require(are_overrides(t.configs), "train.configs", OmegaConf.to_container(t.configs),
              f"a list of env overrides, each of the keys {list(CONFIG_KEYS)}")
-    _require(all(isinstance(c, dict | DictConfig) and set(c) <= set(CONFIG_KEYS)
-                 for c in t.ppo_configs) and (not t.ppo_configs or (t.configs and t.episodes)),
+    _require(are_overrides(t.ppo_configs) and (not t.ppo_configs or (t.configs and t.episodes)),
              "train.ppo_configs", OmegaConf.to_container(t.ppo_configs),
              f"[], or with train.configs and PPO (train.episodes > 0) a list of env overrides, "
              f"each of the keys {list(CONFIG_KEYS)}")
@@ -259,8 +263,8 @@ def validate(cfg) -> None:
     _require(not t.mixed_configs or (t.configs and t.num_envs % tasks == 0
                                      and t.minibatch_size >= tasks),
              "train.mixed_configs", t.mixed_configs, f"false, or true with train.configs, "
-             f"train.num_envs={t.num_envs} a multiple of their number (with train.ppo_configs"
-             f"') and "
+             f"train.num_envs={t.num_envs} a multiple of their number (train.ppo_configs "
+             f"counted) and "
              f"train.minibatch_size={t.minibatch_size} at least it (each iteration collects "
              f"num_envs / K episodes in each of the K configurations, each step minibatch_size"
              f" / K frames of each)")
