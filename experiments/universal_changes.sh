@@ -14,11 +14,16 @@
 #   dagger3: a third imitation round of 16 teacher-driven episodes a configuration
 #            (train.dagger_iterations=3; 384 DAgger episodes, 2,304 in all)
 #   mixsel:  mixed and select together (note 79's two gains: the maps and the R = 5 rows)
-# ROUNDS=<a v1 run of the same seed>/dagger reuses that run's two teacher-driven rounds,
-# which this seed's run would label the same (train.dagger_data checks it), so only what a
-# cell changes is new compute. One job a cell, THREADS threads each (1); every step is skipped
-# where its output exists, an interrupted training resumes.
+#   teams:   mixsel, and PPO (not the teacher) in eight larger configurations too, which no
+#            teacher labels (train.ppo_configs): N 8 and 12 on 30x30, N 4 and 8 on 60x60,
+#            each at sigma5 R5 and at sigma7 R15; one env of each of the sixteen
+#            configurations an iteration, the same 1,920 PPO episodes; against mixsel
+# ROUNDS=<a v1 run, or a cell's run, of the same seed>/dagger reuses that run's two
+# teacher-driven rounds, which this seed's run would label the same (train.dagger_data checks
+# it), so only what a cell changes is new compute. One job a cell, THREADS threads each (1);
+# every step is skipped where its output exists, an interrupted training resumes.
 #   SEED=0 ROUNDS=<v1 run>/dagger CELLS="select ppo" bash experiments/universal_changes.sh <out>
+#   SEED=0 ROUNDS=<out>/mixsel_seed0/dagger CELLS=teams bash experiments/universal_changes.sh <out>
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?usage: experiments/universal_changes.sh <out>}
@@ -30,6 +35,13 @@ declare -A change=([select]="train.select_every=16 train.select_episodes=10"
                    [ppo]="train.episodes=3840" [mixed]="train.mixed_configs=true"
                    [dagger3]="train.dagger_iterations=3")
 change[mixsel]="${change[mixed]} ${change[select]}"
+larger=""
+for team in 8:30 12:30 4:60 8:60; do  # agents:grid side
+  for task in sensing_radius:5,comm_range:5 sensing_radius:7,comm_range:15; do
+    larger+=",{n_agents:${team%:*},$task,grid_size:[${team#*:},${team#*:}]}"
+  done
+done
+change[teams]="${change[mixsel]} train.ppo_configs=[${larger#,}]"
 cells=${CELLS:-select mixed ppo dagger3}
 for cell in $cells; do
   run=$out/${cell}_seed$seed

@@ -58,9 +58,10 @@ from covrl.learning.symmetry import random_symmetry, transform
 
 LABEL = ("agents", "label")
 # what makes saved rounds another run's own, beside the env (covrl.config checks it): who
-# labelled them, and how often the teacher drove them; written to the folder's labelling.yaml
+# labelled them, in how many envs a round, and how often the teacher drove them; written to
+# the folder's labelling.yaml
 LABELLING = ("teacher", "teacher_horizon", "teacher_bases", "teacher_momentum",
-             "dagger_label_every", "configs", "dagger_beta")
+             "dagger_label_every", "num_envs", "configs", "dagger_beta")
 _CONF = Path(__file__).resolve().parents[1] / "conf"  # the defaults of keys older runs lacked
 KEPT = (ALIVE, MASK, ("agents", "last_move"))  # saved beside the actor's inputs, where present
 
@@ -196,8 +197,8 @@ def placement(cfg) -> tuple[dict[int, tuple[Path, int]], list[str]]:
     """Where the saved rounds of ``train.dagger_data`` go among ``cfg``'s DAgger rounds: folder
     after folder, each saved round fills the first round of this run still open that this run
     would label in the same env (its ``train.configs`` entry applied; every env key but
-    ``compile``) with the same chance that the teacher drove it, given the same teacher
-    (:data:`LABELLING`; read from the folder's ``labelling.yaml``, else the run's
+    ``compile``) with the same chance that the teacher drove it, given the same teacher and
+    envs a round (:data:`LABELLING`; read from the folder's ``labelling.yaml`` over the run's
     ``.hydra/config.yaml``). A saved round is a problem where no round here is labelled as it
     was, or where it is left out (its rounds here filled) while this run labels others anew:
     either would make another method than ``cfg`` says. Returns ``{round: (folder, its
@@ -220,18 +221,19 @@ def placement(cfg) -> tuple[dict[int, tuple[Path, int]], list[str]]:
         held = 0
         while (folder / f"round_{held}.pt").exists():
             held += 1
-        saved = next((p for p in (folder / "labelling.yaml",
-                                  folder.parent / ".hydra" / "config.yaml") if p.exists()), None)
-        if saved is None:
+        sources = [p for p in (folder.parent / ".hydra" / "config.yaml",
+                               folder / "labelling.yaml") if p.exists()]
+        if not sources:
             problems.append(f"{folder}: no labelling.yaml says how its rounds were labelled")
             continue
-        theirs = OmegaConf.merge(defaults, OmegaConf.masked_copy(
-            OmegaConf.load(saved), ["train", "env"]))
-        teacher = [f"train.{k}" for k in LABELLING if k not in ("configs", "dagger_beta")
-                   and theirs.train[k] != cfg.train[k]]
-        if teacher or not ours:
-            problems.append(f"{folder}: its teacher labelled otherwise ({teacher} differ)"
-                            if teacher else f"{folder}: this run labels no rounds")
+        theirs = OmegaConf.merge(defaults, *(OmegaConf.masked_copy(OmegaConf.load(p),
+                                                                   ["train", "env"])
+                                             for p in sources))
+        labelled = [f"train.{k}" for k in LABELLING if k not in ("configs", "dagger_beta")
+                    and theirs.train[k] != cfg.train[k]]
+        if labelled or not ours:
+            problems.append(f"{folder}: its rounds were labelled otherwise ({labelled} differ)"
+                            if labelled else f"{folder}: this run labels no rounds")
             continue
         for j, round_ in enumerate(_rounds(theirs, env_keys, held)):
             alike = [r for r, o in enumerate(ours) if o == round_]

@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 
@@ -249,7 +250,6 @@ def test_fitting_with_the_symmetries_learns_each_state_turned(cfg_of, monkeypatc
 def test_a_baseline_teacher_labels_with_its_own_move_and_scores_none(cfg_of):
     """``train.teacher=greedy``: the labels of demonstrations are greedy's moves on those
     states, and the soft target falls back to them (greedy scores no moves)."""
-    from omegaconf import OmegaConf
 
     from covrl.baselines import BASELINES
     env = CoverageEnv(num_envs=2, n_agents=3, seed=0, maps=["z"], **VIEWS)
@@ -316,7 +316,8 @@ def test_dagger_alone_trains_no_ppo_and_bad_teacher_settings_are_refused(tmp_pat
 def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_them(
         tmp_path, tiny_cfg, monkeypatch):
     """Stopped while labelling its second round, a run labels only that round again; a run
-    given its ``dagger/`` folder labels nothing, and counts the states it learnt."""
+    given its ``dagger/`` folder labels nothing, and counts the states it learnt; rounds
+    labelled otherwise (another teacher, env, chance or number of envs) are refused."""
     student = (*GNN, "env.view_radius=1", "env.coarse_size=3", "env.shield=true",
                "train.dagger_iterations=2", "train.teacher_horizon=2",
                "train.teacher_bases=[greedy]", "train.episodes=0", "train.dagger_beta=1.0")
@@ -363,10 +364,20 @@ def test_a_stopped_dagger_goes_on_from_its_saved_rounds_and_another_run_reuses_t
     data = f"train.dagger_data=[{tmp_path / 'a' / 'dagger'}]"
     for other, key in (("train.dagger_beta=0.5", "dagger_beta"),  # round 1: chance 0.5, not 1
                        ("train.teacher_horizon=3", "teacher_horizon"),
+                       (f"train.num_envs={tiny_cfg().train.num_envs + 1}", "num_envs"),
                        ("env.sensing_radius=2.0", "env.sensing_radius")):
         with pytest.raises(ValueError, match=key):
             validate(tiny_cfg(*more, data, other))
     validate(tiny_cfg(*more, data, "train.dagger_beta=0.5", "train.dagger_iterations=1"))
+    # a labelling.yaml older than its num_envs: the run's own config says it
+    saved = tmp_path / "a" / "dagger" / "labelling.yaml"
+    OmegaConf.save({**OmegaConf.to_container(OmegaConf.load(saved)), "train": {
+        k: v for k, v in OmegaConf.load(saved).train.items() if k != "num_envs"}}, saved)
+    (tmp_path / "a" / ".hydra").mkdir(exist_ok=True)
+    OmegaConf.save(tiny_cfg(*student), tmp_path / "a" / ".hydra" / "config.yaml")
+    validate(tiny_cfg(*more, data))
+    with pytest.raises(ValueError, match="num_envs"):
+        validate(tiny_cfg(*more, data, f"train.num_envs={tiny_cfg().train.num_envs + 1}"))
     with pytest.raises(ValueError, match="last_move"):  # the saved rounds lack an input
         imitation.load_round(tmp_path / "a" / "dagger" / "round_0.pt", [("agents", "last_move")])
 
