@@ -10,7 +10,7 @@ defaults:
   - train: default
   - logger: tensorboard
   - eval: default
-  # a whole set-up at once (covrl/conf/recipe/, frozen): paper | shield_shared_v1 | formation_residual_v1 | local_residual_v1 | local_residual_wide_v1 | tree_residual_ippo_v1 | tree_residual_mappo_v1; covrl: the current best
+  # a whole set-up at once (covrl/conf/recipe/, frozen): paper | shield_shared_v1 | formation_residual_v1 | local_residual_v1 | local_residual_wide_v1 | tree_residual_ippo_v1 | tree_residual_mappo_v1 | student_dagger_v1 | student_soft_v1 | student_universal_v1 | student_ppo_v1 | student_universal_ppo_v1; covrl: the current best
   - recipe: paper
   - _self_
   - experiment: null       # e.g. experiment=table1 (conf/experiment/)
