@@ -5,6 +5,7 @@ import os
 import signal
 import threading
 import time
+from datetime import timedelta
 from pathlib import Path
 
 import pytest
@@ -18,10 +19,14 @@ from covrl.learning.policy import RolloutPolicy, make_actor
 
 @pytest.fixture(scope="module")
 def ray_session():
-    """A local Ray instance for the module's Ray cases, ended after them."""
+    """A local Ray instance for the module's Ray cases, ended after them. The weights' sender
+    waits 60 s for the actors to join its process group (TorchRL's default); on two loaded
+    cores their start can take longer, so the sender here waits up to 10 minutes."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
-    yield
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("torchrl.weight_update._ray._DIST_TIMEOUT", timedelta(minutes=10))
+        yield
     ray.shutdown()
 
 
