@@ -86,11 +86,13 @@ def run_once(cfg, run_dir: Path, method: str, job: Callable[[], dict]) -> dict:
 
 def finish(cfg, run_dir: Path, method: str, result: dict, started: tuple[float, str]) -> dict:
     """``result`` with ``method``, the resolved ``config``, ``git_revision`` (at the start,
-    :func:`stopwatch`), ``wall_seconds`` (since the start), ``finished_at`` (UTC, ISO 8601) and
+    :func:`stopwatch`), ``wall_seconds`` (since the start, plus the seconds of the
+    ``earlier_processes`` a resumed training lists), ``finished_at`` (UTC, ISO 8601) and
     ``machine`` added, written to ``run_dir / results.json``; returns it."""
     seconds, revision = started
+    earlier = sum(p["seconds"] for p in result.get("earlier_processes", []))
     result.update(method=method, config=OmegaConf.to_container(cfg, resolve=True),
-                  git_revision=revision, wall_seconds=time.perf_counter() - seconds,
+                  git_revision=revision, wall_seconds=time.perf_counter() - seconds + earlier,
                   finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   machine=machine(cfg.device))
     write_json_atomic(Path(run_dir) / RESULTS, result)

@@ -6,6 +6,7 @@ version whose checkpoints this one cannot read is refused with its name and the 
 from __future__ import annotations
 
 import random
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from covrl.atomic import remove_stale_temporaries, write_atomic
 from covrl.envs import CoverageEnv
 from covrl.envs.coverage import env_kwargs
 from covrl.learning.policy import RolloutPolicy, make_actor
+from covrl.runs import git_revision
 
 # what a checkpoint holds; raised whenever its keys or their meaning change. 1: the first
 # that says so (the model config names its model; no removed options)
@@ -99,7 +101,10 @@ class TrainingCheckpoint:
     gets a checkpoint of its own policy at the end (:func:`save_policy`). PPO over several
     configurations (``train.configs``) has an env and a loss module of each (``envs``,
     ``losses``): the first's are saved as a single configuration's, the others' under
-    ``"configurations"``."""
+    ``"configurations"``. Each save also records the processes the training has run in so
+    far, with their revisions and seconds up to their last save (``"processes"``): a
+    resumed run's ``results.json`` names the earlier ones (:meth:`earlier`) and counts their
+    time in its ``wall_seconds``."""
 
     def __init__(self, path: Path, cfg, envs: list, actor, losses: list, optim,
                  selections: list, generators: list):
@@ -107,6 +112,8 @@ class TrainingCheckpoint:
         self.envs, self.actor, self.losses, self.optim = envs, actor, losses, optim
         self.selections, self.generators = selections, generators
         self.imitation: dict = {}  # DAgger's numbers for results.json, kept for a resumed run
+        self.processes: list[dict] = []  # the earlier processes of a resumed run
+        self.started, self.revision = time.perf_counter(), git_revision()
 
     def restore(self, resume: str | None) -> tuple[int, int]:
         """Load ``resume`` (or this run's own checkpoint, if it left one); returns
@@ -133,7 +140,14 @@ class TrainingCheckpoint:
             if generator is not None:
                 generator.set_state(state)
         self.imitation = dict(saved.get("imitation", {}))
+        self.processes = list(saved.get("processes", []))
         return saved["iteration"], saved["frames"]
+
+    def earlier(self) -> dict:
+        """For ``results.json``: the processes this run ran in before this one
+        (``earlier_processes``: each one's ``revision`` and ``seconds``), none if it did not
+        resume."""
+        return {"earlier_processes": self.processes} if self.processes else {}
 
     def save(self, iteration: int, frames: int) -> None:
         states = [selection.state_dict() for selection in self.selections]
@@ -144,6 +158,9 @@ class TrainingCheckpoint:
                         optimizer=self.optim.state_dict(), iteration=iteration, frames=frames,
                         rng=rng_states(), selection=states if stacked else states[0],
                         imitation=self.imitation,
+                        processes=[*self.processes, {
+                            "revision": self.revision,
+                            "seconds": time.perf_counter() - self.started}],
                         config=OmegaConf.to_container(self.cfg, resolve=True),
                         **({"generators": [g.get_state() for g in self.generators]}
                            if stacked else {}),

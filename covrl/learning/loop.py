@@ -456,6 +456,7 @@ def train_and_evaluate(cfg: DictConfig, run_dirs: list[Path], home: Path) -> lis
         # eager: one evaluation of eval.episodes envs would not pay back compiling a new shape
         result = evaluate(RolloutPolicy(own.eval()), c.env, c.eval, device, run_dir)
         results.append({**result, **selection.summary(), **checkpoint.imitation,
+                        **checkpoint.earlier(),
                         "recipe": cfg.recipe, "frames": frames, "iterations": iteration,
                         "dagger_episodes": dagger_episodes(cfg.train),
                         **({"seeds_side_by_side": seeds} if len(seeds) > 1 else {})})

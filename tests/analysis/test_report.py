@@ -3,9 +3,11 @@
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
+from covrl.analysis.tables import provenance
 from covrl.cli.report import main
 
 ROOT = Path(__file__).parents[2]
@@ -89,3 +91,13 @@ def test_evaluations_score_each_policy_by_its_covrl_evaluate_result(make_run, ed
                 lambda r: r["config"]["eval"].update(seed=1000, episodes=10))
     with pytest.raises(SystemExit, match=r"\(1000, 10, False\), \(9000, 3, False\)"):
         main([str(tmp_path / "test"), "--out", str(out), "--evaluations"])
+
+
+def test_provenance_names_the_revisions_a_resumed_run_ran_at():
+    runs = [SimpleNamespace(result={"git_revision": "a" * 40, "wall_seconds": 1800.0}),
+            SimpleNamespace(result={"git_revision": "b" * 40, "wall_seconds": 5400.0,
+                                    "earlier_processes": [{"revision": "c" * 40,
+                                                           "seconds": 3600.0}]})]
+    line = provenance(runs)
+    assert line.startswith(f"2 runs; covrl revisions: {'a' * 10}, {'b' * 10}, {'c' * 10}. ")
+    assert "Run time: 2.0 h summed over the runs" in line  # the earlier process counted once

@@ -20,7 +20,7 @@ from covrl.config import validate
 from covrl.envs import CoverageEnv
 from covrl.envs.params import CoverageParams
 from covrl.evaluation.rollout import evaluate
-from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint
+from covrl.learning.checkpoint import load_checkpoint, policy_from_checkpoint, save_checkpoint
 from covrl.learning.collectors import make_train_env
 from covrl.learning.interrupt import StopRequest
 from covrl.learning.loop import train
@@ -348,12 +348,24 @@ def test_losses_are_finite_in_the_csv_log(tmp_path, tiny_cfg):
     assert (scalars / "connectivity" / "xi.csv").exists()
 
 
-def test_resume_continues_the_frame_count(tmp_path, tiny_cfg):
+def test_resume_continues_the_frame_count_and_the_wall_time(tmp_path, tiny_cfg):
     first = train(tiny_cfg("train.episodes=4"), tmp_path / "a")
-    assert first["frames"] == 48
+    assert first["frames"] == 48 and "earlier_processes" not in first
     ckpt = tmp_path / "a" / "checkpoints" / "last.pt"
+    saved = load_checkpoint(ckpt)
+    (own,) = saved["processes"]  # the first run's one process
+    assert own["revision"] == first["git_revision"]
+    assert 0 < own["seconds"] <= first["wall_seconds"]
+    before = {"revision": "earlier", "seconds": 1000.0}  # as if it had run 1000 s
+    save_checkpoint(ckpt, **{**saved, "processes": [before]})
+    tick = time.perf_counter()
     resumed = train(tiny_cfg("train.episodes=12", f"train.resume={ckpt}"), tmp_path / "b")
+    this_process = time.perf_counter() - tick
     assert resumed["frames"] == 144 and resumed["iterations"] == 3
+    assert resumed["earlier_processes"] == [before]
+    assert before["seconds"] < resumed["wall_seconds"] <= before["seconds"] + this_process
+    later = load_checkpoint(tmp_path / "b" / "checkpoints" / "last.pt")["processes"]
+    assert later[0] == before and len(later) == 2
 
 
 def test_a_resumed_run_learns_at_its_own_train_lr_not_the_saved_runs(tmp_path, tiny_cfg):
